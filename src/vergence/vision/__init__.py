@@ -1,0 +1,1 @@
+"""Cameras, stereo frames and pose trackers (RM-GA, blob triangulation, oracle)."""

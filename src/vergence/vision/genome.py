@@ -1,0 +1,174 @@
+"""The RM-GA gene: 6 x 12 bits for (x, y, z, ε1, ε2, ε3) (seed 000 Sect. 2.1, seed 001 Sect. 2.2).
+
+"Top 36 bits with every 12 bits of this gene express the position coordinate of a solid
+model, and remainder 36 bits with every 12 bits expresses the orientation" (seed 000); the
+ε are the vector part of the unit quaternion (η = sqrt(1 − |ε|²)). Seed 001 searches
+−150 ≤ t_x ≤ 150 mm, a 300 mm window in y and z and −0.3 ≤ ε ≤ 0.3 (|ε| = sin(θ/2), so
+±0.3 is ±35° about a single axis). vergence centres the default window on the desired
+relation (0, −0.100, 0.545) m in Σ_ref (seed 000 eq. 18):
+
+    x −0.15..0.15, y −0.25..0.05, z 0.345..0.845 m, ε1..ε3 −0.3..0.3
+
+Any subset of the six can be unknown (the others are fixed values): seed 000 searches x and
+z only. Each unknown takes ``bits`` bits (12: 4096 levels, 0.07 mm over 300 mm). A gene
+is plain binary by default like the seeds; ``gray=True`` uses reflected Gray code, where
+neighbouring values differ in one bit so a single mutation can always step by one level.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+F64 = NDArray[np.float64]
+U8 = NDArray[np.uint8]
+
+DOF_NAMES: tuple[str, ...] = ("x", "y", "z", "e1", "e2", "e3")
+
+#: The desired relation Ed ψ_M (seed 000 eq. 18) in metres / quaternion ε.
+DESIRED_RELATION: tuple[float, ...] = (0.0, -0.100, 0.545, 0.0, 0.0, 0.0)
+
+DEFAULT_RANGES: Mapping[str, tuple[float, float]] = {
+    "x": (-0.15, 0.15),
+    "y": (-0.25, 0.05),
+    "z": (0.345, 0.845),
+    "e1": (-0.3, 0.3),
+    "e2": (-0.3, 0.3),
+    "e3": (-0.3, 0.3),
+}
+
+
+def _default_ranges() -> tuple[tuple[float, float], ...]:
+    return tuple(DEFAULT_RANGES[n] for n in DOF_NAMES)
+
+
+@dataclass(frozen=True)
+class GenomeSpec:
+    """Which of the six pose parameters are genes, their ranges, and the fixed values.
+
+    ``ranges``: (lo, hi) for x, y, z, ε1, ε2, ε3 in that order (m, quaternion units).
+    ``unknown``: names from :data:`DOF_NAMES` the GA searches. ``fixed``: the value of every
+    parameter that is not searched (all six given; the unknown ones are ignored).
+    """
+
+    unknown: tuple[str, ...] = DOF_NAMES
+    ranges: tuple[tuple[float, float], ...] = field(default_factory=_default_ranges)
+    fixed: tuple[float, ...] = DESIRED_RELATION
+    bits: int = 12
+    gray: bool = False
+
+    def __post_init__(self) -> None:
+        bad = [n for n in self.unknown if n not in DOF_NAMES]
+        if bad or not self.unknown or len(set(self.unknown)) != len(self.unknown):
+            raise ValueError(
+                f"unknown must be a non-empty subset of {DOF_NAMES} without repeats, "
+                f"got {self.unknown}"
+            )
+        if len(self.ranges) != 6 or any(not (lo < hi) for lo, hi in self.ranges):
+            raise ValueError(f"ranges must be 6 (lo, hi) pairs with lo < hi, got {self.ranges}")
+        if len(self.fixed) != 6:
+            raise ValueError(f"fixed must give all 6 pose parameters, got {len(self.fixed)}")
+        if not 1 <= self.bits <= 30:
+            raise ValueError(f"bits per gene must be 1..30, got {self.bits}")
+        # keep the search order canonical (x, y, z, e1, e2, e3) whatever order was given
+        object.__setattr__(self, "unknown", tuple(n for n in DOF_NAMES if n in self.unknown))
+
+    @classmethod
+    def make(
+        cls,
+        unknown: Sequence[str] = DOF_NAMES,
+        ranges: Mapping[str, tuple[float, float]] | None = None,
+        fixed: Sequence[float] = DESIRED_RELATION,
+        bits: int = 12,
+        gray: bool = False,
+    ) -> GenomeSpec:
+        """Build with ranges given by name (missing names keep the defaults)."""
+        r = dict(DEFAULT_RANGES)
+        r.update(ranges or {})
+        return cls(
+            tuple(unknown),
+            tuple(r[n] for n in DOF_NAMES),
+            tuple(float(v) for v in fixed),
+            bits,
+            gray,
+        )
+
+    @property
+    def index(self) -> NDArray[np.intp]:
+        """Column of each unknown in the 6-vector pose."""
+        return np.array([DOF_NAMES.index(n) for n in self.unknown], dtype=np.intp)
+
+    @property
+    def n_genes(self) -> int:
+        return len(self.unknown)
+
+    @property
+    def length(self) -> int:
+        """Bits in one individual."""
+        return self.n_genes * self.bits
+
+    @property
+    def lo(self) -> F64:
+        return np.array([self.ranges[i][0] for i in self.index])
+
+    @property
+    def hi(self) -> F64:
+        return np.array([self.ranges[i][1] for i in self.index])
+
+    @property
+    def step(self) -> F64:
+        """Size of one quantisation level per unknown."""
+        step: F64 = (self.hi - self.lo) / (2**self.bits - 1)
+        return step
+
+    # -- integer <-> bits ---------------------------------------------------------------
+    def _weights(self) -> NDArray[np.int64]:
+        return (1 << np.arange(self.bits - 1, -1, -1)).astype(np.int64)
+
+    def levels_to_bits(self, levels: ArrayLike) -> U8:
+        """(N, n_genes) integers 0..2^bits−1 → (N, length) bits (MSB first)."""
+        L = np.asarray(levels, dtype=np.int64)
+        if self.gray:
+            L = L ^ (L >> 1)
+        b = (L[..., None] >> np.arange(self.bits - 1, -1, -1)) & 1
+        return b.reshape(L.shape[0], self.length).astype(np.uint8)
+
+    def bits_to_levels(self, bits: ArrayLike) -> NDArray[np.int64]:
+        B = np.asarray(bits, dtype=np.int64).reshape(-1, self.n_genes, self.bits)
+        if self.gray:
+            B = np.bitwise_xor.accumulate(B, axis=2)
+        return B @ self._weights()
+
+    # -- values <-> bits ----------------------------------------------------------------
+    def encode(self, values: ArrayLike) -> U8:
+        """(N, n_genes) values of the unknowns → (N, length) bits (clipped to the ranges)."""
+        V = np.atleast_2d(np.asarray(values, dtype=np.float64))
+        if V.shape[1] != self.n_genes:
+            raise ValueError(
+                f"expected {self.n_genes} values per row ({self.unknown}), got {V.shape}"
+            )
+        lv = np.rint((np.clip(V, self.lo, self.hi) - self.lo) / self.step).astype(np.int64)
+        return self.levels_to_bits(lv)
+
+    def decode(self, bits: ArrayLike) -> F64:
+        """(N, length) bits → (N, n_genes) values of the unknowns."""
+        return self.lo + self.bits_to_levels(bits) * self.step
+
+    def to_poses(self, bits: ArrayLike) -> F64:
+        """(N, length) bits → (N, 6) poses (x, y, z, ε1, ε2, ε3) with the fixed values filled in."""
+        vals = self.decode(bits)
+        P = np.tile(np.asarray(self.fixed, dtype=np.float64), (vals.shape[0], 1))
+        P[:, self.index] = vals
+        return P
+
+    def from_poses(self, poses: ArrayLike) -> U8:
+        """(N, 6) poses → bits of their unknown parameters."""
+        P = np.atleast_2d(np.asarray(poses, dtype=np.float64))
+        return self.encode(P[:, self.index])
+
+    def random(self, rng: np.random.Generator, n: int) -> U8:
+        """n uniformly random individuals (uniform over the search window)."""
+        return rng.integers(0, 2, size=(n, self.length), dtype=np.uint8)

@@ -8,3 +8,7 @@ seconds) unless a name says otherwise (``_mm``, ``_deg``).
 """
 
 __version__ = "0.1.0"
+
+from vergence.gl import choose_backend as _choose_backend
+
+_choose_backend()

@@ -1,0 +1,169 @@
+"""Run configuration: pydantic models loaded from TOML. Units are SI (m, rad, s).
+
+Unknown or wrong fields are all reported in one :class:`~vergence.errors.ConfigError` that
+names each field, what is wrong, and the file.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from vergence.errors import ConfigError
+
+
+class _M(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RunSection(_M):
+    duration: float = Field(10.0, gt=0, le=3600, description="simulated seconds")
+    seed: int = 0
+    realtime: bool = Field(False, description="pace the loop to wall-clock time")
+    frame_rate: float = Field(30.0, gt=0, le=240)
+    render: bool = Field(True, description="render camera images even for the oracle")
+
+
+class SceneSection(_M):
+    camera_half_baseline: float = Field(0.120, gt=0.01, lt=0.5)
+    hfov_deg: float = Field(46.0, gt=5, lt=150)
+    width: int = Field(640, ge=32, le=4096)
+    height: int = Field(480, ge=32, le=4096)
+    floor: bool = Field(False, description="grey floor plane (costs ~25% render time)")
+    distractors: list[tuple[float, float, float, float, float, float]] = Field(
+        default_factory=list,
+        description="extra coloured boxes: [x, y, z, r, g, b] (world, m; colour 0..1)",
+    )
+
+
+class RobotSection(_M):
+    head: Literal["eye_vergence", "fixed"] = "eye_vergence"
+    servo: Literal["velocity_pi", "computed_torque"] = "velocity_pi"
+    initial_hand_pose: list[float] = Field(
+        default_factory=lambda: [-0.890, 0.0, 0.440],
+        description="W p_E0 (seed 001 eq. 21), the orientation is the seeds'",
+    )
+
+
+class TargetSection(_M):
+    trajectory: Literal["static", "longitudinal", "lateral", "path"] = "static"
+    amplitude: float = Field(0.150, ge=0, le=1.0)
+    omega: float = Field(0.628, ge=0, le=50)
+    sign: Literal[1, -1] = 1
+    initial_position: list[float] = Field(default_factory=lambda: [-1.435, 0.0, 0.440])
+    path_file: str | None = Field(None, description="CSV with columns t,x,y,z (offsets in Σ_M0)")
+    hide: tuple[float, float] | None = Field(None, description="[t0, t1]: marker out of view")
+
+    @field_validator("initial_position")
+    @classmethod
+    def _three(cls, v: list[float]) -> list[float]:
+        if len(v) != 3:
+            raise ValueError("needs three numbers [x, y, z] in metres")
+        return v
+
+
+class TrackerSection(_M):
+    kind: Literal["oracle", "rmga", "blobs"] = "oracle"
+    oracle_pos_noise: float = Field(0.0, ge=0, le=0.1)
+    oracle_ori_noise: float = Field(0.0, ge=0, le=0.5)
+    unknown: list[Literal["x", "y", "z", "e1", "e2", "e3"]] = Field(
+        default_factory=lambda: ["x", "y", "z"]
+    )
+    population: int = Field(60, ge=4, le=2000)
+    generations_per_frame: int = Field(10, ge=1, le=10000)
+    time_budget_ms: float | None = Field(None, gt=0, le=1000)
+
+
+class ControlSection(_M):
+    desired_relation: list[float] = Field(
+        default_factory=lambda: [0.0, -0.100, 0.545, 0.0, 0.0, 0.0],
+        description="Ed ψ_M: [x, y, z, ε1, ε2, ε3] (seed 001 eq. 24)",
+    )
+    kp_pos: float = Field(4.0, ge=0, le=100)
+    kv_pos: float = Field(0.3, ge=0, le=100)
+    kp_ori: float = Field(4.0, ge=0, le=100)
+    kv_ori: float = Field(0.1, ge=0, le=100)
+    k_ik: float = Field(0.0, ge=0, le=100)
+    eye_kp: float = Field(8.0, ge=0, le=200)
+    eye_kd: float = Field(0.0, ge=0, le=50)
+    eye_qd_max: float = Field(3.0, gt=0, le=6.3)
+    fitness_threshold: float = Field(0.1, ge=0, le=1)
+
+    @field_validator("desired_relation")
+    @classmethod
+    def _six(cls, v: list[float]) -> list[float]:
+        if len(v) != 6:
+            raise ValueError("needs six numbers [x, y, z, e1, e2, e3]")
+        return v
+
+
+class RecordSection(_M):
+    every: int = Field(5, ge=1, le=1000, description="record one control tick in N (5: 200 Hz)")
+    save_frames: bool = Field(True, description="keep the first/last camera images in the file")
+
+
+class RunConfig(_M):
+    name: str = "run"
+    run: RunSection = RunSection()
+    scene: SceneSection = SceneSection()
+    robot: RobotSection = RobotSection()
+    target: TargetSection = TargetSection()
+    tracker: TrackerSection = TrackerSection()
+    control: ControlSection = ControlSection()
+    record: RecordSection = RecordSection()
+
+
+def _format(err: ValidationError, source: str) -> str:
+    lines = [f"{source}: {err.error_count()} invalid field(s):"]
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        msg = e["msg"]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown field (check the spelling; see configs/*.toml for the valid ones)"
+        lines.append(f"  - {loc}: {msg} (got {e.get('input')!r})")
+    return "\n".join(lines)
+
+
+def config_from_dict(data: dict[str, object], source: str = "config") -> RunConfig:
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format(exc, source)) from None
+
+
+def load_config(path: str | Path) -> RunConfig:
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {p} not found; see configs/ for examples")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    return config_from_dict(data, str(p))
+
+
+def config_to_toml(cfg: RunConfig) -> str:
+    """Serialise (for the run file and for users copying a config)."""
+    out: list[str] = [f'name = "{cfg.name}"']
+    for section, model in cfg.model_dump(mode="json").items():
+        if not isinstance(model, dict):
+            continue
+        out.append(f"\n[{section}]")
+        for k, v in model.items():
+            if v is None:
+                continue
+            out.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(out) + "\n"
+
+
+def _toml_value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)

@@ -1,0 +1,1 @@
+"""Controllers: hand PBVS outer loop, eye-vergence inner loop, joint servos, safety layer."""

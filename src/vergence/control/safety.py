@@ -1,0 +1,72 @@
+"""The safety layer: every command to the robot passes through here.
+
+It clamps joint velocity commands to the speed limits and, near a joint's position limit,
+to the speed that stops the joint before the limit (a braking margin); it clamps torques to
+the actuator limits; and it replaces any non-finite command entry by zero (and counts it). Every clamp is counted per joint so the run file shows how often the limits acted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vergence.robots.limits import JointLimits
+
+F64 = NDArray[np.float64]
+
+
+class SafetyLayer:
+    """Clamp and count. ``margin`` (rad) is the braking zone before a position limit."""
+
+    def __init__(self, limits: JointLimits, margin: float = 0.05, brake_gain: float = 10.0):
+        self.limits = limits
+        self.margin = margin
+        self.brake_gain = brake_gain
+        n = len(limits.q_min)
+        self.speed_clamps = np.zeros(n, dtype=np.int64)
+        self.position_clamps = np.zeros(n, dtype=np.int64)
+        self.torque_clamps = np.zeros(n, dtype=np.int64)
+        self.nonfinite = 0
+        self._q_hi = limits.q_max - margin
+        self._q_lo = limits.q_min + margin
+
+    def velocity(self, qd_cmd: F64, q: F64) -> F64:
+        """Joint velocity command within speed limits, slowing to 0 at the position limits.
+
+        Inside ``margin`` of a limit the allowed speed towards it is
+        ``brake_gain · (distance left to limit − margin)``, so a joint never passes its limit.
+        """
+        lim = self.limits
+        cmd = np.asarray(qd_cmd, dtype=np.float64)
+        if not np.isfinite(cmd).all():
+            bad = ~np.isfinite(cmd)
+            self.nonfinite += int(bad.sum())
+            cmd = np.where(bad, 0.0, cmd)
+        hi = np.minimum(lim.qd_max, np.maximum(self.brake_gain * (self._q_hi - q), 0.0))
+        lo = -np.minimum(lim.qd_max, np.maximum(self.brake_gain * (q - self._q_lo), 0.0))
+        out = np.minimum(np.maximum(cmd, lo), hi)
+        changed = out != cmd
+        if changed.any():
+            near = (hi < lim.qd_max) | (lo > -lim.qd_max)
+            self.position_clamps += changed & near
+            self.speed_clamps += changed & ~near
+        return out
+
+    def torque(self, tau: F64) -> F64:
+        """Torques within the actuator limits (non-finite entries become 0 and are counted)."""
+        t = np.asarray(tau, dtype=np.float64).copy()
+        bad = ~np.isfinite(t)
+        if bad.any():
+            self.nonfinite += int(bad.sum())
+            t[bad] = 0.0
+        m = self.limits.tau_max
+        self.torque_clamps += (t > m) | (t < -m)
+        return np.clip(t, -m, m)
+
+    def counts(self) -> dict[str, NDArray[np.int64] | int]:
+        return {
+            "speed": self.speed_clamps.copy(),
+            "position": self.position_clamps.copy(),
+            "torque": self.torque_clamps.copy(),
+            "nonfinite": self.nonfinite,
+        }

@@ -1,0 +1,82 @@
+"""Joint servos: from desired joint velocities q̇_d to torques τ.
+
+* :class:`VelocityPIServo` — the PA-10's velocity-based servo, seed 000 eq. (6)::
+
+      τ = K_SP (q̇_d − q̇) + K_SI ∫ (q̇_d − q̇) dt
+
+  The gains are set per joint as ``K_SP = ω_v · M_ii`` and ``K_SI = ω_i · K_SP`` from the
+  diagonal of the inertia matrix at the start posture, so every joint gets roughly the same
+  velocity-loop bandwidth ω_v. The integrator starts at the gravity torque of the start
+  posture (the arm starts at rest, held, as a real servo does after brake release).
+
+* :class:`ComputedTorqueServo` — the computed-torque law of seed 002 eq. (21)-(23) over all
+  10 joints::
+
+      q̈_d = K_D (q̇_d − q̇) + K_I ∫ (q̇_d − q̇) dt
+      τ    = M(q) q̈_d + h(q, q̇) + g(q) + B q̇ + F_c tanh(q̇ / v_c)
+
+  The known viscous (B) and Coulomb (F_c) friction of the model are compensated too (seed 002
+  assumes d(q̇) = 0; our arm model has friction). The closed loop becomes the decoupled
+  ``q̈ = q̈_d`` of seed 002 eq. (24).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ServoGains:
+    omega_v: float = 60.0
+    """Velocity-loop bandwidth (rad/s) of the PI servo."""
+    omega_i: float = 8.0
+    """Integral corner (rad/s): K_SI = omega_i · K_SP."""
+    ct_kd: float = 60.0
+    ct_ki: float = 300.0
+    coulomb_v: float = 0.01
+
+
+class VelocityPIServo:
+    """Seed 000 eq. 6 on every joint."""
+
+    def __init__(self, M_diag: F64, tau_gravity: F64, dt: float, gains: ServoGains | None = None):
+        g = gains or ServoGains()
+        self.ksp = g.omega_v * np.asarray(M_diag, dtype=np.float64)
+        self.ksi = g.omega_i * self.ksp
+        self.dt = dt
+        # ∫ e dt such that K_SI ∫ = τ_gravity at start
+        self.integral = np.asarray(tau_gravity, dtype=np.float64) / self.ksi
+
+    def torque(self, qd_d: F64, qd: F64, tau_max: F64 | None = None) -> F64:
+        e = qd_d - qd
+        tau = self.ksp * e + self.ksi * (self.integral + e * self.dt)
+        if tau_max is not None:
+            # anti-windup: integrate only where the output is not saturated
+            free = np.abs(tau) < tau_max
+            self.integral = self.integral + np.where(free, e * self.dt, 0.0)
+        else:
+            self.integral = self.integral + e * self.dt
+        return tau
+
+
+class ComputedTorqueServo:
+    """Seed 002 eq. 21-23 with friction compensation; needs M, h+g from the model."""
+
+    def __init__(self, damping: F64, coulomb: F64, dt: float, gains: ServoGains | None = None):
+        self.g = gains or ServoGains()
+        self.B = np.asarray(damping, dtype=np.float64)
+        self.Fc = np.asarray(coulomb, dtype=np.float64)
+        self.dt = dt
+        self.integral = np.zeros_like(self.B)
+
+    def torque(self, qd_d: F64, qd: F64, M: F64, bias: F64) -> F64:
+        e = qd_d - qd
+        self.integral = self.integral + e * self.dt
+        qdd_d = self.g.ct_kd * e + self.g.ct_ki * self.integral
+        fric = self.B * qd + self.Fc * np.tanh(qd / self.g.coulomb_v)
+        return M @ qdd_d + bias + fric

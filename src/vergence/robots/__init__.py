@@ -1,0 +1,1 @@
+"""Robot and camera interfaces (protocols) and their simulated implementations."""

@@ -1,0 +1,2 @@
+"""Embedded MuJoCo simulation: scene assembly, physics world, headless stereo rendering,
+target trajectories."""

@@ -82,6 +82,24 @@ class FitnessContext:
                 f"got {left.shape} and {right.shape}"
             )
         scores = np.ascontiguousarray(np.stack([left, right]), dtype=np.float32)
+        return cls.from_stack(scores, rig, model)
+
+    @classmethod
+    def from_stack(
+        cls, scores: F32, rig: StereoRig, model: SearchModel | None = None
+    ) -> FitnessContext:
+        """Build from a C-contiguous float32 ``(2, n_balls, H, W)`` stack (left, right); no copy."""
+        model = model or SearchModel()
+        if (
+            scores.ndim != 4
+            or scores.shape[:2] != (2, model.n_balls)
+            or scores.dtype != np.float32
+            or not scores.flags.c_contiguous
+        ):
+            raise ValueError(
+                f"scores must be a C-contiguous float32 (2, {model.n_balls}, H, W) stack, "
+                f"got {scores.shape} {scores.dtype}"
+            )
         Tl, Tr = rig.T_left_ref, rig.T_right_ref
         c, s = model.angles()
         return cls(
@@ -113,9 +131,11 @@ class FitnessContext:
         frame.validate()
         model = model or SearchModel()
         scorer = scorer or HueScorer.for_marker(model.marker)
-        return cls.from_scores(
-            scorer.scores(frame.left), scorer.scores(frame.right), frame.rig, model
-        )
+        cam = frame.rig.left
+        buf = np.empty((2, model.n_balls, cam.height, cam.width), dtype=np.float32)
+        scorer.scores(frame.left, out=buf[0])
+        scorer.scores(frame.right, out=buf[1])
+        return cls.from_stack(buf, frame.rig, model)
 
 
 def as_poses(poses: ArrayLike) -> F64:

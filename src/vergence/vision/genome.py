@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 F64 = NDArray[np.float64]
@@ -164,6 +165,16 @@ class GenomeSpec:
         P[:, self.index] = vals
         return P
 
+    def to_poses_fast(self, bits: U8, out: F64 | None = None) -> F64:
+        """Same as :meth:`to_poses` for a C-contiguous uint8 array, compiled (the GA's hot path)."""
+        if out is None:
+            out = np.empty((bits.shape[0], 6))
+        _decode_kernel(
+            bits, self.bits, self.gray, self.index, self.lo, self.step,
+            np.asarray(self.fixed, dtype=np.float64), out,
+        )  # fmt: skip
+        return out
+
     def from_poses(self, poses: ArrayLike) -> U8:
         """(N, 6) poses → bits of their unknown parameters."""
         P = np.atleast_2d(np.asarray(poses, dtype=np.float64))
@@ -172,3 +183,31 @@ class GenomeSpec:
     def random(self, rng: np.random.Generator, n: int) -> U8:
         """n uniformly random individuals (uniform over the search window)."""
         return rng.integers(0, 2, size=(n, self.length), dtype=np.uint8)
+
+
+@njit(cache=True)
+def _decode_kernel(
+    bits: U8,
+    nbits: int,
+    gray: bool,
+    index: NDArray[np.intp],
+    lo: F64,
+    step: F64,
+    fixed: F64,
+    out: F64,
+) -> None:  # pragma: no cover - compiled
+    n = bits.shape[0]
+    ng = index.shape[0]
+    for i in range(n):
+        for c in range(6):
+            out[i, c] = fixed[c]
+        for g in range(ng):
+            level = 0
+            prev = 0
+            for b in range(nbits):
+                bit = bits[i, g * nbits + b]
+                if gray:
+                    prev ^= bit
+                    bit = prev
+                level = (level << 1) | bit
+            out[i, index[g]] = lo[g] + level * step[g]

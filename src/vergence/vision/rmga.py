@@ -30,6 +30,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from vergence.spatial import eps_to_quat, quat_canonical
@@ -112,6 +113,7 @@ class RMGATracker:
         self.rng = np.random.default_rng(self.config.seed if seed is None else seed)
         self.population: U8 = self.genome.random(self.rng, self.config.population)
         self.fitness: F64 = np.zeros(self.config.population)
+        self._poses: F64 = np.empty((self.config.population, 6))
         self._fresh = True
         self.generations = 0
         """Generations run since the last reset."""
@@ -153,7 +155,7 @@ class RMGATracker:
         if not self._fresh:
             self.population = self._breed()
         self._fresh = False
-        poses = self.genome.to_poses(self.population)
+        poses = self.genome.to_poses_fast(self.population, out=self._poses)
         fitness_numba(poses, ctx, out=self.fitness)
         order = np.argsort(-self.fitness, kind="stable")
         self.population = self.population[order]
@@ -162,21 +164,14 @@ class RMGATracker:
         self.evaluations += self.population.shape[0]
 
     def _breed(self) -> U8:
-        cfg, rng, L = self.config, self.rng, self._L
-        pop = self.population  # sorted, best first
-        n = pop.shape[0]
+        cfg = self.config
+        n = self.population.shape[0]
         n_keep = max(2, cfg.elite, round(n * cfg.survive))
-        n_child = n - cfg.elite - cfg.immigrants
-        pa = pop[rng.integers(0, n_keep, n_child)]
-        pb = pop[rng.integers(0, n_keep, n_child)]
-        cuts = np.sort(rng.integers(0, L + 1, size=(n_child, 2)), axis=1)
-        seg = (self._pos >= cuts[:, :1]) & (self._pos < cuts[:, 1:])
-        child = np.where(seg, pb, pa)
-        child ^= (rng.random((n_child, L)) < cfg.mutation_rate).astype(np.uint8)
-        parts = [pop[: cfg.elite], child]
-        if cfg.immigrants:
-            parts.append(self.genome.random(rng, cfg.immigrants))
-        return np.concatenate(parts, axis=0)
+        out = np.empty_like(self.population)
+        _breed_kernel(
+            self.population, n_keep, cfg.elite, cfg.immigrants, cfg.mutation_rate, self.rng, out
+        )
+        return out
 
     # -- output -----------------------------------------------------------------------
     def best_pose(self) -> F64:
@@ -194,3 +189,40 @@ class RMGATracker:
             fitness=f,
             valid=bool(f >= FITNESS_THRESHOLD),
         )
+
+
+@njit(cache=True)
+def _breed_kernel(
+    pop: U8,
+    n_keep: int,
+    elite: int,
+    immigrants: int,
+    rate: float,
+    rng: np.random.Generator,
+    out: U8,
+) -> None:  # pragma: no cover - compiled
+    """Next generation from a population sorted best first (seed 000 Fig. 4).
+
+    Rows ``[0, elite)``: elite copies; then children of two random parents among the best
+    ``n_keep`` (two-point crossover: the segment ``[c1, c2)`` from the second parent), with
+    bit-flip mutation; the last ``immigrants`` rows are uniformly random.
+    """
+    n, L = pop.shape
+    for i in range(elite):
+        for b in range(L):
+            out[i, b] = pop[i, b]
+    for i in range(elite, n - immigrants):
+        a = rng.integers(0, n_keep)
+        p = rng.integers(0, n_keep)
+        c1 = rng.integers(0, L + 1)
+        c2 = rng.integers(0, L + 1)
+        if c1 > c2:
+            c1, c2 = c2, c1
+        for b in range(L):
+            v = pop[p, b] if c1 <= b < c2 else pop[a, b]
+            if rng.random() < rate:
+                v ^= 1
+            out[i, b] = v
+    for i in range(n - immigrants, n):
+        for b in range(L):
+            out[i, b] = 1 if rng.random() < 0.5 else 0

@@ -117,3 +117,22 @@ class VisionScene:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_FRAMES: dict[str, StereoFrame] = {}
+
+#: Offset of the test marker from the desired relation and its orientation ε.
+TEST_OFFSET = np.array([0.02, 0.015, -0.04])
+TEST_EPS = np.array([0.05, -0.04, 0.08])
+
+
+def cached_frame(kind: str) -> StereoFrame:
+    """Cached synthetic frames: "3" marker at TARGET + TEST_OFFSET facing the cameras,
+    "6" the same position turned by ε = TEST_EPS. Rendered once per test session."""
+    if kind not in _FRAMES:
+        from vergence.spatial import eps_to_quat
+
+        q = eps_to_quat(TEST_EPS) if kind == "6" else np.array([1.0, 0.0, 0.0, 0.0])
+        with VisionScene(make_rig()) as scene:
+            _FRAMES[kind] = scene.render(TARGET + TEST_OFFSET, q)
+    return _FRAMES[kind]

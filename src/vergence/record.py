@@ -17,6 +17,7 @@ dataset                        shape      meaning
 ``tick/target_est``            (N, 7)     estimate in use by the controllers (NaN if invalid)
 ``tick/fitness``, ``valid``    (N,)       fitness and validity of the estimate in use
 ``tick/gaze_right``/``left``   (N, 3)     gaze points of the cameras (seed 002 eq. 50-52)
+``tick/target_in_right``/...   (N, 3)     true marker origin in each camera frame (OpenCV)
 ``tick/in_view``               (N,)       marker's ball centres inside both images (truth)
 ``tick/clamps``                (N,)       number of joint commands the safety layer clamped
 ``frame/t``                    (F,)       exposure time of each vision frame
@@ -26,7 +27,9 @@ dataset                        shape      meaning
 ``frame/true``                 (F, 7)     true marker pose at exposure
 ``frame/fitness``, ``valid``   (F,)       tracker fitness and validity
 ``frame/track_s``              (F,)       wall-clock seconds the tracker took
-``images/*``                   (H, W, 3)  first and last stereo images (if saved)
+``images/*``                   (H, W, 3)  first and last stereo images (if saved); attrs:
+                                          ``K`` (3x3), ``T_world_cam`` (4x4, OpenCV frame),
+                                          ``t``, ``est`` and ``true`` (7) at that frame
 =============================  =========  ===================================================
 
 Root attributes: ``schema_version``, ``config_toml``, ``seed``, ``versions`` (JSON),
@@ -55,7 +58,8 @@ SCHEMA_VERSION = 1
 TICK_FIELDS = {
     "t": (), "q": (10,), "qd": (10,), "tau": (10,), "qd_cmd": (10,), "hand": (7,),
     "hand_desired": (7,), "target_true": (7,), "target_est": (7,), "fitness": (),
-    "valid": (), "gaze_right": (3,), "gaze_left": (3,), "in_view": (), "clamps": (),
+    "valid": (), "gaze_right": (3,), "gaze_left": (3,), "target_in_right": (3,),
+    "target_in_left": (3,), "in_view": (), "clamps": (),
 }
 FRAME_FIELDS = {
     "t": (), "est": (7,), "est_ref": (7,), "true": (7,), "fitness": (), "valid": (),
@@ -137,11 +141,14 @@ class RunWriter:
     def frame(self, **row: Any) -> None:
         self.frames.append(row)
 
-    def image(self, name: str, img: NDArray[np.uint8]) -> None:
+    def image(self, name: str, img: NDArray[np.uint8], **attrs: Any) -> None:
+        """Store one camera image; ``attrs`` carry what is needed to overlay it (rig, poses)."""
         g = self.f.require_group("images")
         if name in g:
             del g[name]
-        g.create_dataset(name, data=img, compression="gzip", compression_opts=3)
+        ds = g.create_dataset(name, data=img, compression="gzip", compression_opts=3)
+        for k, v in attrs.items():
+            ds.attrs[k] = v
 
     def set_attrs(self, **attrs: Any) -> None:
         for k, v in attrs.items():
@@ -186,6 +193,7 @@ class RunFile:
                 self.tick = {k: f["tick"][k][()] for k in f["tick"]}
                 self.frame = {k: f["frame"][k][()] for k in f["frame"]}
                 self.images = {k: f["images"][k][()] for k in f.get("images", {})}
+                self.image_attrs = {k: dict(f["images"][k].attrs) for k in f.get("images", {})}
         except OSError as exc:
             raise RunFileError(f"{p}: unreadable HDF5 ({exc})") from exc
         self.path = p

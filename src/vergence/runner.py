@@ -174,6 +174,7 @@ class ClosedLoop:
         writer = RunWriter(out, config_to_toml(cfg), cfg.run.seed) if out is not None else None
         every = cfg.record.every
         last_frame: StereoFrame | None = None
+        last_est, last_T_M = current, self.motion.pose(0.0)
         wall0 = time.perf_counter()
         reason = "finished"
         try:
@@ -215,9 +216,8 @@ class ClosedLoop:
                                      est_ref=est_ref, true=pose7(T_M), fitness=est.fitness,
                                      valid=float(est.valid), track_s=t2 - t1)
                         if frames == 0 and cfg.record.save_frames and frame.left.size:
-                            writer.image("first_left", frame.left)
-                            writer.image("first_right", frame.right)
-                    last_frame = frame
+                            self._save_images(writer, "first", frame, est, T_M)
+                    last_frame, last_est, last_T_M = frame, est, T_M
                     frames += 1
                     if progress is not None:
                         progress(t)
@@ -268,8 +268,7 @@ class ClosedLoop:
                     wall_s=timing.wall, sim_s=timing.sim,
                 )
                 if last_frame is not None and cfg.record.save_frames and last_frame.left.size:
-                    writer.image("last_left", last_frame.left)
-                    writer.image("last_right", last_frame.right)
+                    self._save_images(writer, "last", last_frame, last_est, last_T_M)
                 writer.close(reason == "finished", reason)
         err = np.full(2, np.nan)
         if self.hand.T_W_Ed is not None:
@@ -277,13 +276,23 @@ class ClosedLoop:
             err = np.array([np.linalg.norm(e_p), 2 * np.arcsin(min(1.0, np.linalg.norm(e_o)))])
         return RunResult(Path(out) if out else None, timing, clamps, frames, reason, err)
 
+    @staticmethod
+    def _save_images(writer: RunWriter, which: str, frame: StereoFrame, est: PoseEstimate,
+                     T_M: F64) -> None:
+        rig = frame.rig
+        est_w = pose7(rig.T_world_ref @ est.T_ref_target) if est.valid else NAN7
+        for side, img, cam, T_rc in (("left", frame.left, rig.left, rig.T_ref_left),
+                                     ("right", frame.right, rig.right, rig.T_ref_right)):
+            writer.image(f"{which}_{side}", img, K=cam.K, T_world_cam=rig.T_world_ref @ T_rc,
+                         t=frame.t, est=est_w, true=pose7(T_M), fitness=est.fitness)
+
     def _record(self, writer: RunWriter, t: float, q: F64, qd: F64, tau: F64, qd_cmd: F64,
                 T_W_E: F64, T_M: F64, est: PoseEstimate, est_world: F64, clamped: float) -> None:
         w = self.world
         T_Ed = self.hand.T_W_Ed
         pts_w = transform_points(T_M, self.marker_pts)
         normal = T_W_E[:3, 2]
-        gaze = {}
+        gaze, in_cam = {}, {}
         seen = True
         intr = w.spec.intrinsics
         for side in ("right", "left"):
@@ -292,14 +301,17 @@ class ClosedLoop:
             denom = float(d @ normal)
             s = float((T_M[:3, 3] - c) @ normal) / denom if abs(denom) > 1e-9 else np.nan
             gaze[side] = c + s * d
-            uv = intr.project(transform_points(inv_T(T_wc), pts_w))
+            T_cw = inv_T(T_wc)
+            in_cam[side] = T_cw[:3, :3] @ T_M[:3, 3] + T_cw[:3, 3]
+            uv = intr.project(transform_points(T_cw, pts_w))
             seen = seen and bool(intr.in_image(uv).all())
         writer.tick(
             t=t, q=q, qd=qd, tau=tau, qd_cmd=qd_cmd, hand=pose7(T_W_E),
             hand_desired=pose7(T_Ed) if T_Ed is not None else NAN7,
             target_true=pose7(T_M), target_est=est_world,
             fitness=est.fitness, valid=float(est.valid and np.isfinite(est_world).all()),
-            gaze_right=gaze["right"], gaze_left=gaze["left"], in_view=float(seen),
+            gaze_right=gaze["right"], gaze_left=gaze["left"], target_in_right=in_cam["right"],
+            target_in_left=in_cam["left"], in_view=float(seen),
             clamps=clamped,
         )
 

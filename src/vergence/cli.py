@@ -1,0 +1,186 @@
+"""The ``vergence`` command line: demo, run, bench, doctor (and track, see vision)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from vergence.config import RunConfig, config_from_dict, load_config
+from vergence.errors import VergenceError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Hand & eye-vergence stereo visual servoing (PA-10 + pan/tilt head).")
+console = Console()
+
+
+def _fresh_dir(base: Path, name: str) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    d = base / f"{name}-{stamp}"
+    i = 1
+    while d.exists():
+        d = base / f"{name}-{stamp}-{i}"
+        i += 1
+    d.mkdir(parents=True)
+    return d
+
+
+def _execute(cfg: RunConfig, outdir: Path, figures: bool = True) -> None:
+    from vergence.analysis.figures import camera_overlay, time_profile
+    from vergence.analysis.metrics import hand_error, pixel_offsets
+    from vergence.record import RunFile
+    from vergence.runner import run_config
+
+    run_path = outdir / "run.h5"
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                  TextColumn("{task.completed:.1f}/{task.total:.1f} s sim"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=console) as prog:
+        task = prog.add_task(cfg.name, total=cfg.run.duration)
+        res = run_config(cfg, run_path, progress=lambda t: prog.update(task, completed=t))
+        prog.update(task, completed=cfg.run.duration)
+    rf = RunFile(run_path)
+    tb = Table(title=f"{cfg.name} — {cfg.run.duration:.1f} s simulated", show_header=True)
+    tb.add_column("quantity")
+    tb.add_column("value", justify="right")
+    e_p, e_a = hand_error(rf)
+    off_l, off_r = pixel_offsets(rf)
+    fr = rf.frame
+    valid = fr["valid"] > 0.5
+    import numpy as np
+
+    err = np.linalg.norm(fr["est"][:, :3] - fr["true"][:, :3], axis=1)
+    tb.add_row("tracker", cfg.tracker.kind)
+    tb.add_row("frames / valid", f"{len(valid)} / {int(valid.sum())}")
+    if valid.any():
+        tb.add_row("estimate error RMS (valid frames)", f"{np.sqrt(np.mean(err[valid] ** 2)) * 1000:.1f} mm")
+    tb.add_row("final hand error vs desired relation", f"{e_p * 1000:.1f} mm, {np.degrees(e_a):.2f} deg")
+    tb.add_row("final marker offset from image centre",
+               f"L {np.linalg.norm(off_l):.1f} px, R {np.linalg.norm(off_r):.1f} px")
+    tb.add_row("marker in both views", f"{100 * rf.tick['in_view'].mean():.1f} % of the time")
+    tb.add_row("safety clamps (speed/position/torque)",
+               f"{int(np.sum(res.clamps['speed']))}/{int(np.sum(res.clamps['position']))}/"  # type: ignore[call-overload]
+               f"{int(np.sum(res.clamps['torque']))}")  # type: ignore[call-overload]
+    tb.add_row("real-time factor", f"{res.timing.realtime_factor:.2f}x")
+    console.print(tb)
+    if figures:
+        p1 = time_profile(rf, outdir / "time_profile.png")
+        p2 = camera_overlay(rf, outdir / "cameras.png")
+        console.print(f"figures: {p1}\n         {p2}")
+    console.print(f"[green]run file:[/green] {run_path}")
+
+
+@app.command()
+def run(
+    config: Annotated[Path, typer.Argument(help="TOML run config (see configs/)")],
+    out: Annotated[Path, typer.Option(help="parent folder of the run's output folder")] = Path("runs"),
+    figures: Annotated[bool, typer.Option(help="write the figures")] = True,
+) -> None:
+    """Run one closed-loop experiment from a TOML config."""
+    try:
+        cfg = load_config(config)
+        _execute(cfg, _fresh_dir(out, cfg.name), figures)
+    except VergenceError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+
+
+DEMO = {
+    "name": "demo",
+    "run": {"duration": 10.0, "seed": 1},
+    "target": {"trajectory": "longitudinal", "omega": 0.628, "amplitude": 0.150},
+    "robot": {"head": "eye_vergence"},
+}
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="parent folder of the demo's output folder")] = Path("runs"),
+    duration: Annotated[float, typer.Option(help="simulated seconds")] = 10.0,
+    tracker: Annotated[str, typer.Option(help="rmga | blobs | oracle")] = "rmga",
+) -> None:
+    """A short longitudinal eye-vergence run (seed 001 Sect. 4) with figures, in a fresh folder."""
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DEMO.items()}
+    data["run"] = {**DEMO["run"], "duration": duration}  # type: ignore[dict-item]
+    data["tracker"] = {"kind": tracker}
+    try:
+        cfg = config_from_dict(data, "demo")
+        _execute(cfg, _fresh_dir(out, "demo"))
+    except VergenceError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+
+
+@app.command()
+def bench(
+    duration: Annotated[float, typer.Option(help="simulated seconds of the closed-loop bench")] = 5.0,
+    vision: Annotated[bool, typer.Option(help="also run the vision benchmark")] = True,
+) -> None:
+    """Closed-loop real-time factor (640x480 stereo rendering, oracle) and its time split."""
+    from vergence.bench import closed_loop_bench
+
+    r = closed_loop_bench(duration)
+    tb = Table(title=f"closed loop, {duration:.1f} s simulated, 1 kHz control, 30 Hz stereo 640x480")
+    tb.add_column("stage")
+    tb.add_column("wall s", justify="right")
+    tb.add_column("per sim s", justify="right")
+    tb.add_column("share", justify="right")
+    for k in ("physics", "render", "tracker", "control", "record", "other"):
+        tb.add_row(k, f"{r[k]:.3f}", f"{r[k] / duration:.3f}", f"{100 * r[k] / r['wall']:.0f} %")
+    tb.add_row("[bold]total", f"{r['wall']:.3f}", f"{r['wall'] / duration:.3f}", "100 %")
+    console.print(tb)
+    console.print(f"real-time factor: [bold]{r['realtime_factor']:.2f}x[/bold] (target ≥ 2x)")
+    if vision:
+        try:
+            from vergence.vision.bench import run_vision_bench
+        except ImportError:
+            console.print("[yellow]vision benchmark not available[/yellow]")
+            return
+        res = run_vision_bench()
+        tv = Table(title="vision (one core)")
+        tv.add_column("quantity")
+        tv.add_column("value", justify="right")
+        for k, v in res.items():
+            tv.add_row(str(k), f"{v:,.3g}" if isinstance(v, float) else str(v))
+        console.print(tv)
+
+
+@app.command()
+def doctor() -> None:
+    """Report the rendering backend, versions, and what to install if rendering fails."""
+    from vergence.gl import backend_report
+    from vergence.record import versions
+
+    rep = backend_report()
+    tb = Table(title="vergence doctor")
+    tb.add_column("item")
+    tb.add_column("value")
+    tb.add_row("MUJOCO_GL", rep["MUJOCO_GL"])
+    tb.add_row("GL libraries found", rep["found"])
+    for k, v in versions().items():
+        tb.add_row(k, v)
+    ok = False
+    try:
+        from vergence.sim.render import StereoRenderer
+        from vergence.sim.world import SimWorld
+
+        t0 = time.perf_counter()
+        with StereoRenderer(SimWorld()) as r:
+            f = r.capture()
+        tb.add_row("test render", f"ok: 2 x {f.left.shape[1]}x{f.left.shape[0]} in "
+                                  f"{(time.perf_counter() - t0) * 1000:.0f} ms (first frame)")
+        ok = True
+    except Exception as exc:  # report every failure, that's the point of doctor
+        tb.add_row("test render", f"[red]FAILED[/red]: {exc}")
+    console.print(tb)
+    if not ok:
+        console.print(f"[yellow]fix:[/yellow] {rep['hint']}")
+        raise typer.Exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

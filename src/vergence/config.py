@@ -103,6 +103,7 @@ class ControlSection(_M):
 class RecordSection(_M):
     every: int = Field(5, ge=1, le=1000, description="record one control tick in N (5: 200 Hz)")
     save_frames: bool = Field(True, description="keep the first/last camera images in the file")
+    all_frames: bool = Field(False, description="keep every stereo frame (frames/left, right)")
 
 
 class RunConfig(_M):

@@ -27,6 +27,9 @@ dataset                        shape      meaning
 ``frame/true``                 (F, 7)     true marker pose at exposure
 ``frame/fitness``, ``valid``   (F,)       tracker fitness and validity
 ``frame/track_s``              (F,)       wall-clock seconds the tracker took
+``frames/left``, ``right``     (F,H,W,3)  every stereo pair (only with ``record.all_frames``),
+                                          with ``frames/t``, ``frames/K`` and the camera poses
+                                          ``frames/T_world_left``/``right`` (F, 4, 4)
 ``images/*``                   (H, W, 3)  first and last stereo images (if saved); attrs:
                                           ``K`` (3x3), ``T_world_cam`` (4x4, OpenCV frame),
                                           ``t``, ``est`` and ``true`` (7) at that frame
@@ -149,6 +152,24 @@ class RunWriter:
         ds = g.create_dataset(name, data=img, compression="gzip", compression_opts=3)
         for k, v in attrs.items():
             ds.attrs[k] = v
+
+    def stereo(self, left: NDArray[np.uint8], right: NDArray[np.uint8], rig_attrs: dict[str, Any]) -> None:
+        """Append one stereo pair to ``frames/left`` and ``frames/right`` (uint8, gzip) and its
+        rig (``frames/T_world_left``, ``frames/T_world_right``: (F, 4, 4); ``frames/K``)."""
+        g = self.f.require_group("frames")
+        if "left" not in g:
+            h, w = left.shape[:2]
+            for side in ("left", "right"):
+                g.create_dataset(side, shape=(0, h, w, 3), maxshape=(None, h, w, 3), dtype="u1",
+                                 chunks=(1, h, w, 3), compression="gzip", compression_opts=1)
+                g.create_dataset(f"T_world_{side}", shape=(0, 4, 4), maxshape=(None, 4, 4), dtype="f8")
+            g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8")
+            g["K"] = rig_attrs["K"]
+        n = g["left"].shape[0]
+        for key, val in (("left", left), ("right", right), ("T_world_left", rig_attrs["T_world_left"]),
+                         ("T_world_right", rig_attrs["T_world_right"]), ("t", rig_attrs["t"])):
+            g[key].resize(n + 1, axis=0)
+            g[key][n] = val
 
     def set_attrs(self, **attrs: Any) -> None:
         for k, v in attrs.items():

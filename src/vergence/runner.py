@@ -136,7 +136,7 @@ class ClosedLoop:
             self.servo: VelocityPIServo | ComputedTorqueServo = VelocityPIServo(
                 np.diag(M), self.world.bias_forces(), dt)
         else:
-            self.servo = ComputedTorqueServo(self.world.damping, self.world.frictionloss, dt)
+            self.servo = ComputedTorqueServo(self.world.damping, dt)
         self.tracker = tracker if tracker is not None else self._make_tracker()
         self.tracker.reset(cfg.run.seed)
         needs_images = self.tracker.name != "oracle"
@@ -215,6 +215,12 @@ class ClosedLoop:
                         writer.frame(t=t, est=pose7(T_wr @ est.T_ref_target) if est.valid else NAN7,
                                      est_ref=est_ref, true=pose7(T_M), fitness=est.fitness,
                                      valid=float(est.valid), track_s=t2 - t1)
+                        if cfg.record.all_frames and frame.left.size:
+                            rg = frame.rig
+                            writer.stereo(frame.left, frame.right, {
+                                "K": rg.left.K, "t": t,
+                                "T_world_left": rg.T_world_ref @ rg.T_ref_left,
+                                "T_world_right": rg.T_world_ref @ rg.T_ref_right})
                         if frames == 0 and cfg.record.save_frames and frame.left.size:
                             self._save_images(writer, "first", frame, est, T_M)
                     last_frame, last_est, last_T_M = frame, est, T_M

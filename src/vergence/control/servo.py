@@ -13,11 +13,13 @@
   10 joints::
 
       q̈_d = K_D (q̇_d − q̇) + K_I ∫ (q̇_d − q̇) dt
-      τ    = M(q) q̈_d + h(q, q̇) + g(q) + B q̇ + F_c tanh(q̇ / v_c)
+      τ    = M(q) q̈_d + h(q, q̇) + g(q) + B q̇
 
-  The known viscous (B) and Coulomb (F_c) friction of the model are compensated too (seed 002
-  assumes d(q̇) = 0; our arm model has friction). The closed loop becomes the decoupled
-  ``q̈ = q̈_d`` of seed 002 eq. (24).
+  The model's viscous friction B is compensated too (seed 002 assumes d(q̇) = 0; our arm model
+  has friction). Coulomb friction is left to the integral term: compensating it with a smooth
+  sign function made the loop hunt (measured: 1.7 mm / 1.1° residual after 6 s on a static
+  target, against 0.002 mm / 0.001° without it). Away from friction the closed loop is the
+  decoupled ``q̈ = q̈_d`` of seed 002 eq. (24).
 """
 
 from __future__ import annotations
@@ -32,13 +34,13 @@ F64 = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class ServoGains:
-    omega_v: float = 60.0
+    omega_v: float = 150.0
     """Velocity-loop bandwidth (rad/s) of the PI servo."""
-    omega_i: float = 8.0
-    """Integral corner (rad/s): K_SI = omega_i · K_SP."""
-    ct_kd: float = 60.0
-    ct_ki: float = 300.0
-    coulomb_v: float = 0.01
+    omega_i: float = 20.0
+    """Integral corner (rad/s): K_SI = omega_i · K_SP. Lower values let Coulomb friction make
+    the arm stick and slip (at 60/8 rad/s a static target saw 10 mm limit cycles)."""
+    ct_kd: float = 100.0
+    ct_ki: float = 2500.0
 
 
 class VelocityPIServo:
@@ -65,12 +67,11 @@ class VelocityPIServo:
 
 
 class ComputedTorqueServo:
-    """Seed 002 eq. 21-23 with friction compensation; needs M, h+g from the model."""
+    """Seed 002 eq. 21-23 with viscous-friction compensation; needs M, h+g from the model."""
 
-    def __init__(self, damping: F64, coulomb: F64, dt: float, gains: ServoGains | None = None):
+    def __init__(self, damping: F64, dt: float, gains: ServoGains | None = None):
         self.g = gains or ServoGains()
         self.B = np.asarray(damping, dtype=np.float64)
-        self.Fc = np.asarray(coulomb, dtype=np.float64)
         self.dt = dt
         self.integral = np.zeros_like(self.B)
 
@@ -78,5 +79,4 @@ class ComputedTorqueServo:
         e = qd_d - qd
         self.integral = self.integral + e * self.dt
         qdd_d = self.g.ct_kd * e + self.g.ct_ki * self.integral
-        fric = self.B * qd + self.Fc * np.tanh(qd / self.g.coulomb_v)
-        return M @ qdd_d + bias + fric
+        return M @ qdd_d + bias + self.B * qd

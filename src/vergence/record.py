@@ -19,7 +19,8 @@ dataset                        shape      meaning
 ``tick/gaze_right``/``left``   (N, 3)     gaze points of the cameras (seed 002 eq. 50-52)
 ``tick/target_in_right``/...   (N, 3)     true marker origin in each camera frame (OpenCV)
 ``tick/in_view``               (N,)       marker's ball centres inside both images (truth)
-``tick/clamps``                (N,)       number of joint commands the safety layer clamped
+``tick/clamps``                (N,)       joint commands the safety layer clamped since the
+                                          previous recorded row
 ``frame/t``                    (F,)       exposure time of each vision frame
 ``frame/est``                  (F, 7)     tracker output for that frame (world; NaN invalid)
 ``frame/est_ref``              (F, 7)     same in the hand frame at exposure (what the

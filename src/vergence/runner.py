@@ -176,6 +176,7 @@ class ClosedLoop:
         last_frame: StereoFrame | None = None
         last_est, last_T_M = current, self.motion.pose(0.0)
         wall0 = time.perf_counter()
+        recorded_clamps = 0
         reason = "finished"
         try:
             for k in range(n_ticks):
@@ -237,18 +238,16 @@ class ClosedLoop:
                 T_W_E = w.hand_pose()
                 J = w.hand_jacobian()
                 qd_d = np.concatenate([self.hand.command(T_W_E, J, st.q, st.qd), self.eye.command()])
-                before = self.safety.speed_clamps.sum() + self.safety.position_clamps.sum()
                 qd_cmd = self.safety.velocity(qd_d, st.q)
                 if isinstance(self.servo, VelocityPIServo):
                     tau = self.servo.torque(qd_cmd, st.qd, self.limits.tau_max)
                 else:
                     tau = self.servo.torque(qd_cmd, st.qd, w.mass_matrix(), w.bias_forces())
-                before += self.safety.torque_clamps.sum()
                 tau = self.safety.torque(tau)
-                clamped = (self.safety.speed_clamps.sum() + self.safety.position_clamps.sum()
-                           + self.safety.torque_clamps.sum() - before)
                 t4 = time.perf_counter()
                 if writer is not None and k % every == 0:
+                    clamped = self.safety.total - recorded_clamps
+                    recorded_clamps = self.safety.total
                     self._record(writer, t, st.q, st.qd, tau, qd_cmd, T_W_E, T_M, current,
                                  current_world, float(clamped))
                 t5 = time.perf_counter()

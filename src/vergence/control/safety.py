@@ -27,6 +27,8 @@ class SafetyLayer:
         self.position_clamps = np.zeros(n, dtype=np.int64)
         self.torque_clamps = np.zeros(n, dtype=np.int64)
         self.nonfinite = 0
+        self.total = 0
+        """Running total of clamped command entries (all kinds)."""
         self._q_hi = limits.q_max - margin
         self._q_lo = limits.q_min + margin
 
@@ -50,6 +52,7 @@ class SafetyLayer:
             near = (hi < lim.qd_max) | (lo > -lim.qd_max)
             self.position_clamps += changed & near
             self.speed_clamps += changed & ~near
+            self.total += int(changed.sum())
         return out
 
     def torque(self, tau: F64) -> F64:
@@ -60,7 +63,10 @@ class SafetyLayer:
             self.nonfinite += int(bad.sum())
             t[bad] = 0.0
         m = self.limits.tau_max
-        self.torque_clamps += (t > m) | (t < -m)
+        hit = (t > m) | (t < -m)
+        if hit.any():
+            self.torque_clamps += hit
+            self.total += int(hit.sum())
         return np.clip(t, -m, m)
 
     def counts(self) -> dict[str, NDArray[np.int64] | int]:

@@ -182,5 +182,7 @@ def doctor() -> None:
         raise typer.Exit(1)
 
 
+from vergence.cli_track import register as _register_track  # noqa: E402, I001
+_register_track(app)
 if __name__ == "__main__":  # pragma: no cover
     app()

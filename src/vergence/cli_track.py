@@ -1,0 +1,101 @@
+"""CLI commands for offline tracking: ``vergence track`` and ``vergence export``.
+
+Registered on the main Typer app by :func:`register` (see the end of :mod:`vergence.cli`).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from vergence.errors import ConfigError, VergenceError
+
+console = Console()
+
+
+def _floats(text: str | None, n: int, what: str) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        v = [float(s) for s in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(v) != n:
+        raise ConfigError(f"{what} must be {n} comma-separated numbers, got {text!r}")
+    return v
+
+
+def track(
+    left: Annotated[str, typer.Argument(help="left images: folder, glob (quoted) or video file")],
+    right: Annotated[str, typer.Argument(help="right images: folder, glob (quoted) or video file")],
+    rig: Annotated[Path, typer.Option(help="rig file (JSON, see docs/offline_tracking.md)")],
+    out: Annotated[Path, typer.Option(help="output poses, .csv or .json")] = Path("poses.csv"),
+    tracker: Annotated[str, typer.Option(help="rmga | blobs")] = "rmga",
+    unknown: Annotated[str, typer.Option(help="RM-GA unknowns, from x,y,z,e1,e2,e3")] = "x,y,z",
+    generations: Annotated[int, typer.Option(help="RM-GA generations per frame")] = 15,
+    population: Annotated[int, typer.Option(help="RM-GA population")] = 60,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    fps: Annotated[float | None, typer.Option(help="frame rate for t (default: rig file)")] = None,
+    center: Annotated[str | None, typer.Option(
+        help="search-box centre x,y,z in the rig's frame, m (default: vergence point)")] = None,
+    window: Annotated[float, typer.Option(help="search-box half-width, m")] = 0.15,
+    orientation: Annotated[str | None, typer.Option(
+        help="marker orientation qw,qx,qy,qz for pose parameters not searched")] = None,
+) -> None:
+    """Track the marker through a recorded stereo sequence with a rig file."""
+    from vergence.vision.offline import track_sequence, write_rows
+
+    try:
+        unk = [s.strip() for s in unknown.split(",") if s.strip()]
+        with Progress(TextColumn("[bold]tracking"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), console=console) as prog:
+            task = prog.add_task("track", total=None)
+            rows = track_sequence(
+                left, right, rig, tracker_kind=tracker, unknown=unk, generations=generations,
+                seed=seed, fps=fps, population=population, center=_floats(center, 3, "--center"),
+                window=window, orientation=_floats(orientation, 4, "--orientation"),
+                progress=lambda done, total: prog.update(task, completed=done, total=total),
+            )
+        path = write_rows(rows, out)
+    except VergenceError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    valid = [r for r in rows if r["valid"]]
+    fit = [r["fitness"] for r in rows if math.isfinite(r["fitness"])]
+    tb = Table(title=f"vergence track ({tracker})")
+    tb.add_column("quantity")
+    tb.add_column("value", justify="right")
+    tb.add_row("frames", str(len(rows)))
+    tb.add_row("valid", f"{len(valid)} ({100 * len(valid) / len(rows):.0f} %)")
+    tb.add_row("mean fitness", f"{sum(fit) / len(fit):.3f}" if fit else "-")
+    console.print(tb)
+    console.print(f"[green]poses:[/green] {path}")
+
+
+def export(
+    run_file: Annotated[Path, typer.Argument(help="run file (.h5) made with record.all_frames")],
+    outdir: Annotated[Path, typer.Argument(help="output folder")],
+    images: Annotated[bool, typer.Option(help="also write left/ and right/ PNG images")] = False,
+) -> None:
+    """Export a run for offline tracking: rig.json, truth.csv (ground truth), images."""
+    from vergence.vision.offline import export_run
+
+    try:
+        paths = export_run(run_file, outdir, images=images)
+    except VergenceError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    for k, p in paths.items():
+        console.print(f"{k:>6}: {p}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``track`` and ``export`` to the ``vergence`` app."""
+    app.command("track")(track)
+    app.command("export")(export)

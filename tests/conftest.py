@@ -6,4 +6,4 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import vergence  # noqa: E402,F401  (sets MUJOCO_GL before mujoco is imported)
+import vergence  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)

@@ -55,7 +55,7 @@ def test_projection_lands_on_rendered_balls(scene, head):
 
 
 def test_rig_carries_head_angles(scene):
-    w, r, q = scene
+    w, _, q = scene
     qq = q.copy()
     qq[7:] = (0.0, 0.2, -0.2)
     w.set_q(qq)

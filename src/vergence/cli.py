@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -89,7 +89,7 @@ def run(
         raise typer.Exit(2) from None
 
 
-DEMO = {
+DEMO: dict[str, Any] = {
     "name": "demo",
     "run": {"duration": 10.0, "seed": 1},
     "target": {"trajectory": "longitudinal", "omega": 0.628, "amplitude": 0.150},
@@ -104,8 +104,8 @@ def demo(
     tracker: Annotated[str, typer.Option(help="rmga | blobs | oracle")] = "rmga",
 ) -> None:
     """A short longitudinal eye-vergence run (seed 001 Sect. 4) with figures, in a fresh folder."""
-    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DEMO.items()}
-    data["run"] = {**DEMO["run"], "duration": duration}  # type: ignore[dict-item]
+    data: dict[str, object] = dict(DEMO)
+    data["run"] = {**DEMO["run"], "duration": duration}
     data["tracker"] = {"kind": tracker}
     try:
         cfg = config_from_dict(data, "demo")

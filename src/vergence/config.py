@@ -70,7 +70,7 @@ class TrackerSection(_M):
     oracle_pos_noise: float = Field(0.0, ge=0, le=0.1)
     oracle_ori_noise: float = Field(0.0, ge=0, le=0.5)
     unknown: list[Literal["x", "y", "z", "e1", "e2", "e3"]] = Field(
-        default_factory=lambda: ["x", "y", "z"]
+        default_factory=lambda: ["x", "y", "z"]  # type: ignore[arg-type,return-value]
     )
     population: int = Field(60, ge=4, le=2000)
     generations_per_frame: int = Field(10, ge=1, le=10000)

@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,7 +72,7 @@ class Timing:
 class RunResult:
     path: Path | None
     timing: Timing
-    clamps: dict[str, object]
+    clamps: dict[str, Any]
     frames: int
     stop_reason: str = "finished"
     final_hand_error: F64 = field(default_factory=lambda: np.full(2, np.nan))
@@ -164,7 +165,7 @@ class ClosedLoop:
     ) -> RunResult:
         cfg, w = self.cfg, self.world
         timing = Timing()
-        n_ticks = int(round(cfg.run.duration / w.dt))
+        n_ticks = round(cfg.run.duration / w.dt)
         frame_period = 1.0 / cfg.run.frame_rate
         next_frame = 0.0
         pending: tuple[PoseEstimate, F64] | None = None
@@ -278,7 +279,7 @@ class ClosedLoop:
         err = np.full(2, np.nan)
         if self.hand.T_W_Ed is not None:
             e_p, e_o = self.hand.error(w.hand_pose())
-            err = np.array([np.linalg.norm(e_p), 2 * np.arcsin(min(1.0, np.linalg.norm(e_o)))])
+            err = np.array([np.linalg.norm(e_p), 2 * np.arcsin(min(1.0, float(np.linalg.norm(e_o))))])
         return RunResult(Path(out) if out else None, timing, clamps, frames, reason, err)
 
     @staticmethod

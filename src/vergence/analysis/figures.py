@@ -10,13 +10,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
+from vergence.analysis.metrics import T_of
 from vergence.marker import DEFAULT_MARKER
 from vergence.record import RunFile
 from vergence.sim.motion import R_SEED
 from vergence.spatial import inv_T, transform_points
-from vergence.analysis.metrics import T_of
 
 F64 = NDArray[np.float64]
 
@@ -93,7 +94,7 @@ def camera_overlay(rf: RunFile, out: str | Path, which: str = "last") -> Path:
         ax.axhline((h - 1) / 2, color="w", lw=0.5, alpha=0.5)
         ax.axvline((w - 1) / 2, color="w", lw=0.5, alpha=0.5)
 
-        def proj(p7: F64) -> F64:
+        def proj(p7: F64, K: F64 = K, T_wc: F64 = T_wc) -> F64:
             P = transform_points(inv_T(T_wc) @ T_of(p7), pts)
             uv = (K @ (P / P[:, 2:3]).T).T
             return uv[:, :2]
@@ -107,7 +108,7 @@ def camera_overlay(rf: RunFile, out: str | Path, which: str = "last") -> Path:
             f = K[0, 0]
             for (u, v), b in zip(uv, DEFAULT_MARKER.balls, strict=True):
                 zc = transform_points(inv_T(T_wc) @ T_of(est), np.array([b.center]))[0, 2]
-                ax.add_patch(plt.Circle((u, v), f * b.radius / zc, fill=False, ec="yellow", lw=1.2))
+                ax.add_patch(Circle((u, v), f * b.radius / zc, fill=False, ec="yellow", lw=1.2))
             ax.plot([], [], "o", mfc="none", mec="yellow", label="estimate")
         ax.set_title(f"{side} camera, t = {float(at['t']):.2f} s, fitness {float(at['fitness']):.2f}")
         ax.set_xlim(0, w)

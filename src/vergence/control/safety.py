@@ -2,7 +2,8 @@
 
 It clamps joint velocity commands to the speed limits and, near a joint's position limit,
 to the speed that stops the joint before the limit (a braking margin); it clamps torques to
-the actuator limits; and it replaces any non-finite command entry by zero (and counts it). Every clamp is counted per joint so the run file shows how often the limits acted.
+the actuator limits; and it replaces any non-finite command entry by zero (and counts it).
+Every clamp is counted per joint so the run file shows how often the limits acted.
 """
 
 from __future__ import annotations

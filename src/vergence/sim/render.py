@@ -6,6 +6,7 @@ renderer owns an OpenGL context: close it (or use it as a context manager).
 
 from __future__ import annotations
 
+import contextlib
 from types import TracebackType
 
 import mujoco
@@ -58,7 +59,5 @@ class StereoRenderer:
         self.close()
 
     def __del__(self) -> None:  # best effort; explicit close() is the rule
-        try:
+        with contextlib.suppress(Exception):
             self.close()
-        except Exception:
-            pass

@@ -31,7 +31,7 @@ def assert_within_limits(rf: RunFile) -> None:
 
 @pytest.mark.parametrize("servo", ["velocity_pi", "computed_torque"])
 def test_static_target_reaches_desired_relation(tmp_path, servo):
-    res, rf = run(tmp_path, f"static_{servo}", run={"duration": 5.0, "render": False},
+    _res, rf = run(tmp_path, f"static_{servo}", run={"duration": 5.0, "render": False},
                   robot={"servo": servo})
     e_pos, e_ang = hand_error(rf)
     assert e_pos < 1e-3, f"hand {e_pos * 1000:.2f} mm from the desired relation"

@@ -1,0 +1,171 @@
+"""Acceptance checks of the RM-GA tracker in the closed loop on rendered images.
+
+Every error is measured from the run file (``frame/est`` against ``frame/true``, ``tick/*``):
+the tracker only ever sees the images. The tracker runs with its run-config defaults
+(population 60, 10 generations per frame, 3-DoF position unknown). The same scenarios,
+longer and with a table of numbers: ``benchmarks/rmga_accuracy.py``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from vergence.config import RunConfig, config_from_dict
+from vergence.record import RunFile
+from vergence.runner import ClosedLoop, run_config
+from vergence.spatial import R_to_quat, inv_T
+from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
+
+LOCK_M = 0.020
+FRAME_S = 1.0 / 30.0
+#: 40 mm boxes in the marker balls' colours, 0.3 m behind the marker (world -x) and
+#: 0.15-0.2 m beside, above and below it (all inside both views once the head verges)
+DISTRACTORS = [
+    [-1.735, 0.15, 0.44, 0.85, 0.05, 0.05],
+    [-1.735, -0.15, 0.44, 0.05, 0.70, 0.05],
+    [-1.735, 0.0, 0.64, 0.05, 0.05, 0.85],
+    [-1.735, 0.0, 0.24, 0.85, 0.05, 0.05],
+]
+
+
+def cfg_of(duration: float, seed: int = 0, **sections: dict[str, Any]) -> RunConfig:
+    d: dict[str, Any] = {
+        "run": {"duration": duration, "seed": seed, "render": True},
+        "tracker": {"kind": "rmga"},
+        "record": {"save_frames": False},
+    }
+    for k, v in sections.items():
+        d.setdefault(k, {}).update(v)
+    return config_from_dict(d)
+
+
+def run(cfg: RunConfig, tmp_path: Path, name: str) -> RunFile:
+    out = tmp_path / f"{name}.h5"
+    res = run_config(cfg, out)
+    assert res.stop_reason == "finished"
+    rf = RunFile(out)
+    assert rf.complete
+    return rf
+
+
+def errors(rf: RunFile) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame 3-D and depth error (m; NaN where invalid). Depth = the hand's z = world -x."""
+    est, true = rf.frame["est"][:, :3], rf.frame["true"][:, :3]
+    return np.linalg.norm(est - true, axis=1), np.abs(est[:, 0] - true[:, 0])
+
+
+def first_lock(err: np.ndarray, start: int = 0) -> int | None:
+    ok = np.flatnonzero(np.nan_to_num(err[start:], nan=np.inf) < LOCK_M)
+    return int(ok[0]) + start if ok.size else None
+
+
+@pytest.mark.slow
+def test_longitudinal_rms_error_after_lock_on(tmp_path: Path) -> None:
+    """(a) A = 150 mm, ω = 0.628 rad/s, eye-vergence head, 10 s (one full period)."""
+    cfg = cfg_of(
+        10.0,
+        target={"trajectory": "longitudinal", "omega": 0.628, "amplitude": 0.150},
+        robot={"head": "eye_vergence"},
+    )
+    rf = run(cfg, tmp_path, "long")
+    assert np.ptp(rf.frame["true"][:, 0]) > 0.29  # the marker really went 300 mm and back
+    e3, ed = errors(rf)
+    k = first_lock(e3)
+    assert k is not None and k < 10
+    assert rf.frame["valid"][k:].all(), "estimate lost during the motion"
+    rms3 = float(np.sqrt(np.mean(e3[k:] ** 2)))
+    rmsd = float(np.sqrt(np.mean(ed[k:] ** 2)))
+    assert rms3 <= 0.010, f"RMS 3-D error {rms3 * 1e3:.2f} mm"
+    assert rmsd <= 0.010, f"RMS depth error {rmsd * 1e3:.2f} mm"
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_lock_on_within_10_frames(tmp_path: Path, seed: int) -> None:
+    """(b) From a random population, static target: error < 20 mm within 10 frames."""
+    rf = run(cfg_of(10 * FRAME_S + 1e-3, seed), tmp_path, f"lock{seed}")
+    assert len(rf.frame["t"]) == 10
+    e3 = errors(rf)[0]
+    k = first_lock(e3)
+    assert k is not None, f"no lock in 10 frames: errors {np.round(e3 * 1e3, 1)} mm"
+
+
+@pytest.mark.parametrize("settle", [0.0, 0.5])
+def test_fitness_at_true_pose_on_rendered_frame(settle: float) -> None:
+    """(c) F(true pose) >= 0.9 on a clean rendered frame (numba and NumPy agree), at the
+    start posture and after ``settle`` s of closed loop (head verged on the marker)."""
+    loop = ClosedLoop(cfg_of(settle or 0.1))
+    try:
+        assert loop.renderer is not None
+        if settle:
+            loop.run(None)
+        loop.world.forward()
+        frame = loop.renderer.capture()
+        T_ref_M = inv_T(frame.rig.T_world_ref) @ loop.world.target_pose()
+        q = R_to_quat(T_ref_M[:3, :3])
+        q = q if q[0] >= 0 else -q
+        pose = np.concatenate([T_ref_M[:3, 3], q[1:]])[None, :]
+        ctx = FitnessContext.from_frame(frame)
+        f_nb = float(fitness_numba(pose, ctx)[0])
+        f_np = float(fitness_numpy(pose, ctx)[0])
+    finally:
+        loop.close()
+    assert f_nb >= 0.9
+    assert f_np == pytest.approx(f_nb, abs=1e-4)
+
+
+@pytest.mark.slow
+def test_hidden_target_is_invalid_and_relocks(tmp_path: Path) -> None:
+    """(d) Marker out of both views for 1 s: every frame invalid, nothing reaches the
+    controllers, re-lock within 1 s of its return."""
+    t0, t1 = 0.5, 1.5
+    rf = run(cfg_of(t1 + 1.0, target={"hide": [t0, t1]}), tmp_path, "hide")
+    ft, tt = rf.frame["t"], rf.tick["t"]
+    e3 = errors(rf)[0]
+    k0 = first_lock(e3)
+    assert k0 is not None and ft[k0] < t0, "not locked before hiding"
+    hid = (ft >= t0 - 1e-9) & (ft < t1 - 1e-9)
+    assert hid.sum() >= 29
+    hid_ticks = (tt >= t0) & (tt < t1)
+    assert not rf.tick["in_view"][hid_ticks].any(), "the marker was not really hidden"
+    assert not rf.frame["valid"][hid].any(), "a frame without the marker was marked valid"
+    assert np.isnan(rf.frame["est"][hid]).all()
+    # with one frame of latency the hidden frames' estimates are in use from the frame after
+    # the first hidden one until the frame after the last hidden one is delivered
+    hk = np.flatnonzero(hid)
+    use = (tt >= ft[hk[0]] + FRAME_S - 1e-6) & (tt < ft[hk[-1]] + 2 * FRAME_S - 1e-6)
+    assert use.sum() >= 190
+    assert not rf.tick["valid"][use].any()
+    assert np.isnan(rf.tick["target_est"][use]).all()
+    back = int(np.flatnonzero(ft >= t1 - 1e-9)[0])
+    k = first_lock(e3, back)
+    assert k is not None, "no re-lock after the marker came back"
+    assert ft[k] - t1 <= 1.0
+
+
+@pytest.mark.slow
+def test_distractors_do_not_capture_the_ga(tmp_path: Path) -> None:
+    """(e) Red/green/blue boxes in both views behind and beside the marker: error < 20 mm
+    at every frame after lock-on."""
+    cfg = cfg_of(2.0, scene={"distractors": DISTRACTORS})
+    rf = run(cfg, tmp_path, "distract")
+    # the distractors are in both images at the end (after the head has verged on the marker)
+    loop = ClosedLoop(cfg_of(1.0, scene={"distractors": DISTRACTORS}))
+    try:
+        loop.run(None)
+        loop.world.forward()
+        intr = loop.world.spec.intrinsics
+        for d in DISTRACTORS:
+            for side in ("left", "right"):
+                pc = (inv_T(loop.world.camera_pose(side)) @ np.array([*d[:3], 1.0]))[:3]
+                assert pc[2] > 0 and intr.in_image(intr.project(pc[None, :]))[0], (d, side)
+    finally:
+        loop.close()
+    e3 = errors(rf)[0]
+    k = first_lock(e3)
+    assert k is not None and k < 10
+    after = np.nan_to_num(e3[k:], nan=np.inf)
+    assert after.max() < LOCK_M, f"max error after lock-on {after.max() * 1e3:.1f} mm"

@@ -164,8 +164,16 @@ def hidden(t0: float, tmp: Path, seed: int = 0, after: float = 1.0) -> dict[str,
     }
 
 
-def distractors(duration: float, tmp: Path, seed: int = 0, trajectory: str = "static") -> dict[str, float]:
-    cfg = make_cfg(duration, seed, scene={"distractors": DISTRACTORS}, target={"trajectory": trajectory})
+def distractors(
+    duration: float, tmp: Path, seed: int = 0, trajectory: str = "static", threshold: float = 0.1
+) -> dict[str, float]:
+    cfg = make_cfg(
+        duration,
+        seed,
+        scene={"distractors": DISTRACTORS},
+        target={"trajectory": trajectory},
+        control={"fitness_threshold": threshold},
+    )
     rf = run(cfg, tmp)
     e3 = frame_errors(rf)[0]
     k = lock_index(e3)
@@ -250,12 +258,12 @@ def main() -> None:
             )
         cfg = make_cfg(1.0, scene={"distractors": DISTRACTORS})
         rows.append(("(e) distractors in both views", str(distractors_in_view(cfg)), "all True"))
-        for traj in ("static", "longitudinal"):
+        for traj, thr in (("static", 0.1), ("longitudinal", 0.1), ("static", 0.5)):
             for seed in (0, 1, 2):
-                m = distractors(dur if traj == "longitudinal" else 3.0, tmp, seed, traj)
+                m = distractors(dur if traj == "longitudinal" else 3.0, tmp, seed, traj, thr)
                 rows.append(
                     (
-                        f"(e) distractors, {traj}, seed {seed}",
+                        f"(e) distractors, {traj}, F threshold {thr}, seed {seed}",
                         f"max error after lock {m['max3d'] * 1e3:.1f} mm (lock frame "
                         f"{m['lock']:.0f}, invalid {m['invalid']:.0f}, mean F {m['fit']:.3f})",
                         "< 20 mm",

@@ -147,11 +147,28 @@ def test_hidden_target_is_invalid_and_relocks(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_distractors_do_not_capture_the_ga(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "seed",
+    [
+        0,
+        pytest.param(
+            1,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known failure with the defaults: frame 0 settles on the distractors "
+                "(F ~0.2 >= control.fitness_threshold 0.1), the hand servos to that pose and "
+                "the real marker leaves the z gene window (0.345..0.845 m); passes with "
+                "control.fitness_threshold 0.5, population 120 or 20 generations/frame",
+            ),
+        ),
+        2,
+    ],
+)
+def test_distractors_do_not_capture_the_ga(tmp_path: Path, seed: int) -> None:
     """(e) Red/green/blue boxes in both views behind and beside the marker: error < 20 mm
     at every frame after lock-on."""
-    cfg = cfg_of(2.0, scene={"distractors": DISTRACTORS})
-    rf = run(cfg, tmp_path, "distract")
+    cfg = cfg_of(2.0, seed, scene={"distractors": DISTRACTORS})
+    rf = run(cfg, tmp_path, f"distract{seed}")
     # the distractors are in both images at the end (after the head has verged on the marker)
     loop = ClosedLoop(cfg_of(1.0, scene={"distractors": DISTRACTORS}))
     try:

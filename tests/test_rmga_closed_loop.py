@@ -151,16 +151,7 @@ def test_hidden_target_is_invalid_and_relocks(tmp_path: Path) -> None:
     "seed",
     [
         0,
-        pytest.param(
-            1,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known failure with the defaults: frame 0 settles on the distractors "
-                "(F ~0.2 >= control.fitness_threshold 0.1), the hand servos to that pose and "
-                "the real marker leaves the z gene window (0.345..0.845 m); passes with "
-                "control.fitness_threshold 0.5, population 120 or 20 generations/frame",
-            ),
-        ),
+        1,
         2,
     ],
 )

@@ -32,6 +32,7 @@ class SceneSection(_M):
     hfov_deg: float = Field(46.0, gt=5, lt=150)
     width: int = Field(640, ge=32, le=4096)
     height: int = Field(480, ge=32, le=4096)
+    antialias_samples: int = Field(0, ge=0, le=16, description="MSAA samples (0 = fastest)")
     floor: bool = Field(False, description="grey floor plane (costs ~25% render time)")
     distractors: list[tuple[float, float, float, float, float, float]] = Field(
         default_factory=list,

@@ -102,6 +102,7 @@ class ClosedLoop:
             camera_half_baseline=sc.camera_half_baseline,
             intrinsics=intr,
             floor=sc.floor,
+            antialias_samples=sc.antialias_samples,
             distractors=tuple(Distractor(tuple(d[:3]), (0.04, 0.04, 0.04), tuple(d[3:]))  # type: ignore[arg-type]
                               for d in sc.distractors),
         )

@@ -36,7 +36,7 @@
   <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="0"/>
+    <quality shadowsize="0" offsamples="0"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
   </visual>
 

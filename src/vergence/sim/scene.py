@@ -46,6 +46,10 @@ class SceneSpec:
     arm's base (their hand and target poses, eq. 21-22 of seed 001, would be out of reach
     from it); 250 mm along -x keeps every default trajectory inside the workspace."""
     floor: bool = False
+    antialias_samples: int = 0
+    """Offscreen MSAA samples. 0 (default): a 640x480 stereo pair renders in ~5 ms on a 2-core
+    CPU renderer instead of ~20 ms with MuJoCo's usual 4; ball edges are then aliased
+    (±0.5 px), which the sub-pixel fitness tolerates (tests/test_camera_render.py)."""
     distractors: tuple[Distractor, ...] = ()
 
 
@@ -63,6 +67,7 @@ def build_model(spec: SceneSpec | None = None) -> mujoco.MjModel:
     s = spec or SceneSpec()
     ms = mujoco.MjSpec.from_file(robot_xml_path())
     ms.body("pa10_base").pos = list(s.base_pos)
+    ms.visual.quality.offsamples = s.antialias_samples
     b = s.camera_half_baseline
     ms.body("cam_right_body").pos = [b, 0.0, 0.0]
     ms.body("cam_left_body").pos = [-b, 0.0, 0.0]

@@ -9,8 +9,8 @@
   * link masses 9.78, 8.41, 3.52, 4.31, 3.45, 1.46, 0.24 kg: OpenHRP3 PA10 sample model
     (data from the maker);
   * centres of mass and inertia tensors: NOT taken from a published set; they are solid-cylinder
-    approximations of each link's housing at the masses above (documented estimate, see
-    docs/model.md). Replace them with J.D. Yamokoski's ROBOOP pa10_dh.conf tensors for a
+    approximations of each link's housing at the masses above (a documented estimate).
+    Replace them with J.D. Yamokoski's ROBOOP pa10_dh.conf tensors for a
     closer match;
   * armature (rotor inertia x gear ratio^2, gear 50): 3.0e-4, 3.0e-4, 8.5e-5, 8.5e-5, 2.3e-6 x3
     kg m^2 -> 0.75, 0.75, 0.21, 0.21, 0.006, 0.006, 0.006;

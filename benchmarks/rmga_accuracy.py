@@ -24,11 +24,11 @@ import argparse
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from vergence.config import RunConfig, config_from_dict
+from vergence.config import RunConfig
+from vergence.experiments.rmga_checks import DISTRACTORS, LOCK_M, frame_errors, rmga_config
 from vergence.record import RunFile
 from vergence.runner import ClosedLoop, run_config
 from vergence.spatial import inv_T
@@ -36,39 +36,11 @@ from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
 from vergence.vision.genome import DOF_NAMES
 from vergence.vision.tracker import FITNESS_THRESHOLD
 
-LOCK_M = 0.020
-#: red, green and blue 40 mm boxes 0.3 m behind the marker (world -x) and 0.15-0.2 m beside,
-#: above and below it: inside both views, in the marker balls' colours
-DISTRACTORS = [
-    [-1.735, 0.15, 0.44, 0.85, 0.05, 0.05],
-    [-1.735, -0.15, 0.44, 0.05, 0.70, 0.05],
-    [-1.735, 0.0, 0.64, 0.05, 0.05, 0.85],
-    [-1.735, 0.0, 0.24, 0.85, 0.05, 0.05],
-]
-
-
-def make_cfg(duration: float, seed: int = 0, **sections: dict[str, Any]) -> RunConfig:
-    d: dict[str, Any] = {
-        "run": {"duration": duration, "seed": seed, "render": True},
-        "tracker": {"kind": "rmga"},
-        "record": {"save_frames": False},
-    }
-    for k, v in sections.items():
-        d.setdefault(k, {}).update(v)
-    return config_from_dict(d)
-
 
 def run(cfg: RunConfig, tmp: Path) -> RunFile:
     out = tmp / f"{cfg.name}_{time.time_ns()}.h5"
     run_config(cfg, out)
     return RunFile(out)
-
-
-def frame_errors(rf: RunFile) -> tuple[np.ndarray, np.ndarray]:
-    """(3-D error, depth error) per frame in metres; NaN where the estimate is invalid.
-    Depth is along the hand's z, which is world −x in the seeds' geometry."""
-    est, true = rf.frame["est"][:, :3], rf.frame["true"][:, :3]
-    return np.linalg.norm(est - true, axis=1), np.abs(est[:, 0] - true[:, 0])
 
 
 def lock_index(err: np.ndarray, start: int = 0) -> int | None:
@@ -78,7 +50,7 @@ def lock_index(err: np.ndarray, start: int = 0) -> int | None:
 
 
 def longitudinal(head: str, duration: float, tmp: Path, seed: int = 0) -> dict[str, float]:
-    cfg = make_cfg(
+    cfg = rmga_config(
         duration,
         seed,
         target={"trajectory": "longitudinal", "omega": 0.628, "amplitude": 0.150},
@@ -109,14 +81,14 @@ def longitudinal(head: str, duration: float, tmp: Path, seed: int = 0) -> dict[s
 
 def lockon(seed: int, tmp: Path, frames: int = 10) -> int | None:
     """Frames (1-based) until the error first drops below 20 mm; static target."""
-    rf = run(make_cfg(frames / 30.0 + 1e-3, seed), tmp)
+    rf = run(rmga_config(frames / 30.0 + 1e-3, seed), tmp)
     k = lock_index(frame_errors(rf)[0])
     return None if k is None else k + 1
 
 
 def true_pose_fitness(head: str = "eye_vergence") -> tuple[float, float]:
     """Fitness (numba, NumPy) of the true pose on the first rendered frame of a run."""
-    loop = ClosedLoop(make_cfg(0.1, robot={"head": head}))
+    loop = ClosedLoop(rmga_config(0.1, robot={"head": head}))
     try:
         assert loop.renderer is not None
         loop.world.forward()
@@ -136,7 +108,7 @@ def true_pose_fitness(head: str = "eye_vergence") -> tuple[float, float]:
 def hidden(t0: float, tmp: Path, seed: int = 0, after: float = 1.0) -> dict[str, float]:
     """Static target hidden during [t0, t0 + 1): invalid frames, leaked ticks, re-lock time."""
     t1 = t0 + 1.0
-    cfg = make_cfg(t1 + after, seed, target={"hide": [t0, t1]})
+    cfg = rmga_config(t1 + after, seed, target={"hide": [t0, t1]})
     rf = run(cfg, tmp)
     ft, fv = rf.frame["t"], rf.frame["valid"]
     hid = (ft >= t0) & (ft < t1)
@@ -167,7 +139,7 @@ def hidden(t0: float, tmp: Path, seed: int = 0, after: float = 1.0) -> dict[str,
 def distractors(
     duration: float, tmp: Path, seed: int = 0, trajectory: str = "static", threshold: float = 0.1
 ) -> dict[str, float]:
-    cfg = make_cfg(
+    cfg = rmga_config(
         duration,
         seed,
         scene={"distractors": DISTRACTORS},
@@ -256,7 +228,7 @@ def main() -> None:
                     "0 valid, re-lock <= 1 s",
                 )
             )
-        cfg = make_cfg(1.0, scene={"distractors": DISTRACTORS})
+        cfg = rmga_config(1.0, scene={"distractors": DISTRACTORS})
         rows.append(("(e) distractors in both views", str(distractors_in_view(cfg)), "all True"))
         for traj, thr in (("static", 0.1), ("longitudinal", 0.1), ("static", 0.5)):
             for seed in (0, 1, 2):

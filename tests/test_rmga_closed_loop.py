@@ -9,38 +9,18 @@ longer and with a table of numbers: ``benchmarks/rmga_accuracy.py``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 
-from vergence.config import RunConfig, config_from_dict
+from vergence.config import RunConfig
+from vergence.experiments.rmga_checks import DISTRACTORS, LOCK_M, frame_errors, rmga_config
 from vergence.record import RunFile
 from vergence.runner import ClosedLoop, run_config
 from vergence.spatial import R_to_quat, inv_T
 from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
 
-LOCK_M = 0.020
 FRAME_S = 1.0 / 30.0
-#: 40 mm boxes in the marker balls' colours, 0.3 m behind the marker (world -x) and
-#: 0.15-0.2 m beside, above and below it (all inside both views once the head verges)
-DISTRACTORS = [
-    [-1.735, 0.15, 0.44, 0.85, 0.05, 0.05],
-    [-1.735, -0.15, 0.44, 0.05, 0.70, 0.05],
-    [-1.735, 0.0, 0.64, 0.05, 0.05, 0.85],
-    [-1.735, 0.0, 0.24, 0.85, 0.05, 0.05],
-]
-
-
-def cfg_of(duration: float, seed: int = 0, **sections: dict[str, Any]) -> RunConfig:
-    d: dict[str, Any] = {
-        "run": {"duration": duration, "seed": seed, "render": True},
-        "tracker": {"kind": "rmga"},
-        "record": {"save_frames": False},
-    }
-    for k, v in sections.items():
-        d.setdefault(k, {}).update(v)
-    return config_from_dict(d)
 
 
 def run(cfg: RunConfig, tmp_path: Path, name: str) -> RunFile:
@@ -52,12 +32,6 @@ def run(cfg: RunConfig, tmp_path: Path, name: str) -> RunFile:
     return rf
 
 
-def errors(rf: RunFile) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame 3-D and depth error (m; NaN where invalid). Depth = the hand's z = world -x."""
-    est, true = rf.frame["est"][:, :3], rf.frame["true"][:, :3]
-    return np.linalg.norm(est - true, axis=1), np.abs(est[:, 0] - true[:, 0])
-
-
 def first_lock(err: np.ndarray, start: int = 0) -> int | None:
     ok = np.flatnonzero(np.nan_to_num(err[start:], nan=np.inf) < LOCK_M)
     return int(ok[0]) + start if ok.size else None
@@ -66,14 +40,14 @@ def first_lock(err: np.ndarray, start: int = 0) -> int | None:
 @pytest.mark.slow
 def test_longitudinal_rms_error_after_lock_on(tmp_path: Path) -> None:
     """(a) A = 150 mm, ω = 0.628 rad/s, eye-vergence head, 10 s (one full period)."""
-    cfg = cfg_of(
+    cfg = rmga_config(
         10.0,
         target={"trajectory": "longitudinal", "omega": 0.628, "amplitude": 0.150},
         robot={"head": "eye_vergence"},
     )
     rf = run(cfg, tmp_path, "long")
     assert np.ptp(rf.frame["true"][:, 0]) > 0.29  # the marker really went 300 mm and back
-    e3, ed = errors(rf)
+    e3, ed = frame_errors(rf)
     k = first_lock(e3)
     assert k is not None and k < 10
     assert rf.frame["valid"][k:].all(), "estimate lost during the motion"
@@ -86,9 +60,9 @@ def test_longitudinal_rms_error_after_lock_on(tmp_path: Path) -> None:
 @pytest.mark.parametrize("seed", range(8))
 def test_lock_on_within_10_frames(tmp_path: Path, seed: int) -> None:
     """(b) From a random population, static target: error < 20 mm within 10 frames."""
-    rf = run(cfg_of(10 * FRAME_S + 1e-3, seed), tmp_path, f"lock{seed}")
+    rf = run(rmga_config(10 * FRAME_S + 1e-3, seed), tmp_path, f"lock{seed}")
     assert len(rf.frame["t"]) == 10
-    e3 = errors(rf)[0]
+    e3 = frame_errors(rf)[0]
     k = first_lock(e3)
     assert k is not None, f"no lock in 10 frames: errors {np.round(e3 * 1e3, 1)} mm"
 
@@ -97,7 +71,7 @@ def test_lock_on_within_10_frames(tmp_path: Path, seed: int) -> None:
 def test_fitness_at_true_pose_on_rendered_frame(settle: float) -> None:
     """(c) F(true pose) >= 0.9 on a clean rendered frame (numba and NumPy agree), at the
     start posture and after ``settle`` s of closed loop (head verged on the marker)."""
-    loop = ClosedLoop(cfg_of(settle or 0.1))
+    loop = ClosedLoop(rmga_config(settle or 0.1))
     try:
         assert loop.renderer is not None
         if settle:
@@ -122,9 +96,9 @@ def test_hidden_target_is_invalid_and_relocks(tmp_path: Path) -> None:
     """(d) Marker out of both views for 1 s: every frame invalid, nothing reaches the
     controllers, re-lock within 1 s of its return."""
     t0, t1 = 0.5, 1.5
-    rf = run(cfg_of(t1 + 1.0, target={"hide": [t0, t1]}), tmp_path, "hide")
+    rf = run(rmga_config(t1 + 1.0, target={"hide": [t0, t1]}), tmp_path, "hide")
     ft, tt = rf.frame["t"], rf.tick["t"]
-    e3 = errors(rf)[0]
+    e3 = frame_errors(rf)[0]
     k0 = first_lock(e3)
     assert k0 is not None and ft[k0] < t0, "not locked before hiding"
     hid = (ft >= t0 - 1e-9) & (ft < t1 - 1e-9)
@@ -158,10 +132,10 @@ def test_hidden_target_is_invalid_and_relocks(tmp_path: Path) -> None:
 def test_distractors_do_not_capture_the_ga(tmp_path: Path, seed: int) -> None:
     """(e) Red/green/blue boxes in both views behind and beside the marker: error < 20 mm
     at every frame after lock-on."""
-    cfg = cfg_of(2.0, seed, scene={"distractors": DISTRACTORS})
+    cfg = rmga_config(2.0, seed, scene={"distractors": DISTRACTORS})
     rf = run(cfg, tmp_path, f"distract{seed}")
     # the distractors are in both images at the end (after the head has verged on the marker)
-    loop = ClosedLoop(cfg_of(1.0, scene={"distractors": DISTRACTORS}))
+    loop = ClosedLoop(rmga_config(1.0, scene={"distractors": DISTRACTORS}))
     try:
         loop.run(None)
         loop.world.forward()
@@ -172,7 +146,7 @@ def test_distractors_do_not_capture_the_ga(tmp_path: Path, seed: int) -> None:
                 assert pc[2] > 0 and intr.in_image(intr.project(pc[None, :]))[0], (d, side)
     finally:
         loop.close()
-    e3 = errors(rf)[0]
+    e3 = frame_errors(rf)[0]
     k = first_lock(e3)
     assert k is not None and k < 10
     after = np.nan_to_num(e3[k:], nan=np.inf)

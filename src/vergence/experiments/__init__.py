@@ -1,0 +1,1 @@
+"""Named studies and the scenarios their checks share."""

@@ -105,6 +105,10 @@ class RecordSection(_M):
     every: int = Field(5, ge=1, le=1000, description="record one control tick in N (5: 200 Hz)")
     save_frames: bool = Field(True, description="keep the first/last camera images in the file")
     all_frames: bool = Field(False, description="keep every stereo frame (frames/left, right)")
+    snapshots: list[float] = Field(
+        default_factory=list,
+        description="times (s): keep the first stereo frame at or after each (images/snap<k>_*)",
+    )
 
 
 class RunConfig(_M):

@@ -31,9 +31,14 @@ dataset                        shape      meaning
 ``frames/left``, ``right``     (F,H,W,3)  every stereo pair (only with ``record.all_frames``),
                                           with ``frames/t``, ``frames/K`` and the camera poses
                                           ``frames/T_world_left``/``right`` (F, 4, 4)
-``images/*``                   (H, W, 3)  first and last stereo images (if saved); attrs:
-                                          ``K`` (3x3), ``T_world_cam`` (4x4, OpenCV frame),
-                                          ``t``, ``est`` and ``true`` (7) at that frame
+``images/*``                   (H, W, 3)  first/last stereo images (``first_left`` ...) and
+                                          snapshots (``snap<k>_left``/``_right``, one per time
+                                          in ``record.snapshots``); attrs: ``K`` (3x3),
+                                          ``T_world_cam`` and ``T_world_ref`` (4x4; the
+                                          reference frame is the hand at exposure), ``t``,
+                                          ``est``/``true`` (7, world), ``est_ref`` (7, hand
+                                          frame), ``fitness``, ``valid`` of that frame's
+                                          tracker output
 =============================  =========  ===================================================
 
 Root attributes: ``schema_version``, ``config_toml``, ``seed``, ``versions`` (JSON),

@@ -179,6 +179,8 @@ class ClosedLoop:
         last_est, last_T_M = current, self.motion.pose(0.0)
         wall0 = time.perf_counter()
         recorded_clamps = 0
+        snaps = sorted(cfg.record.snapshots)
+        n_snap = 0
         reason = "finished"
         try:
             for k in range(n_ticks):
@@ -224,6 +226,10 @@ class ClosedLoop:
                                 "K": rg.left.K, "t": t,
                                 "T_world_left": rg.T_world_ref @ rg.T_ref_left,
                                 "T_world_right": rg.T_world_ref @ rg.T_ref_right})
+                        while snaps and t >= snaps[0] - 1e-9 and frame.left.size:
+                            self._save_images(writer, f"snap{n_snap}", frame, est, T_M)
+                            snaps.pop(0)
+                            n_snap += 1
                         if frames == 0 and cfg.record.save_frames and frame.left.size:
                             self._save_images(writer, "first", frame, est, T_M)
                     last_frame, last_est, last_T_M = frame, est, T_M
@@ -291,7 +297,9 @@ class ClosedLoop:
         for side, img, cam, T_rc in (("left", frame.left, rig.left, rig.T_ref_left),
                                      ("right", frame.right, rig.right, rig.T_ref_right)):
             writer.image(f"{which}_{side}", img, K=cam.K, T_world_cam=rig.T_world_ref @ T_rc,
-                         t=frame.t, est=est_w, true=pose7(T_M), fitness=est.fitness)
+                         T_world_ref=rig.T_world_ref, t=frame.t, est=est_w, true=pose7(T_M),
+                         est_ref=pose7(est.T_ref_target) if est.valid else NAN7,
+                         fitness=est.fitness, valid=est.valid)
 
     def _record(self, writer: RunWriter, t: float, q: F64, qd: F64, tau: F64, qd_cmd: F64,
                 T_W_E: F64, T_M: F64, est: PoseEstimate, est_world: F64, clamped: float) -> None:

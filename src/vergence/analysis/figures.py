@@ -79,7 +79,7 @@ def time_profile(rf: RunFile, out: str | Path) -> Path:
 def camera_overlay(rf: RunFile, out: str | Path, which: str = "last") -> Path:
     """Both camera images of a saved frame with the true ball centres (+) and the estimated
     marker's balls (circles) projected with the rig at exposure."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.3))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
     pts = DEFAULT_MARKER.centers()
     for ax, side in zip(axes, ("left", "right"), strict=True):
         key = f"{which}_{side}"

@@ -182,6 +182,64 @@ def doctor() -> None:
         raise typer.Exit(1)
 
 
+@app.command()
+def reproduce(
+    quick: Annotated[bool, typer.Option(help="reduced set (fewer ω, shorter), ~1 min")] = False,
+    only: Annotated[
+        str | None, typer.Option(help="one study: longitudinal | fullsearch | lateral | lateral_rmga")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="rerun finished runs, do not reuse them")] = False,
+    workers: Annotated[int | None, typer.Option(help="local processes (default: cores)")] = None,
+    address: Annotated[
+        str | None, typer.Option(help="Ray cluster address (needs vergence[ray]; shared runs dir)")
+    ] = None,
+    runs: Annotated[Path | None, typer.Option(help="run files (default runs/reproduce[-quick])")] = None,
+    report: Annotated[Path | None, typer.Option(help="report folder (default <runs>/report)")] = None,
+    list_jobs: Annotated[bool, typer.Option("--list", help="print the jobs' configs as TOML")] = False,
+) -> None:
+    """Run the seeds' studies and write a Markdown report with the paper's numbers beside ours."""
+    import os
+
+    from vergence.analysis.report import build_report
+    from vergence.config import config_from_dict, config_to_toml
+    from vergence.experiments.execute import execute
+    from vergence.experiments.studies import plan
+
+    try:
+        jobs = plan(quick, only)
+        if list_jobs:
+            for j in jobs:
+                console.print(f"# --- {j.study}/{j.key}")
+                console.print(config_to_toml(config_from_dict(j.config, j.key)), markup=False)
+            return
+        runs_dir = runs or Path("runs/reproduce-quick" if quick else "runs/reproduce")
+        report_dir = report or runs_dir / "report"
+        t0 = time.perf_counter()
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                      TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
+                      console=console) as prog:
+            task = prog.add_task("reproduce" + (" --quick" if quick else ""), total=len(jobs))
+            reused: list[str] = []
+
+            def done(job: object, was_reused: bool) -> None:
+                if was_reused:
+                    reused.append(str(getattr(job, "key", "")))
+                prog.advance(task)
+
+            execute(jobs, runs_dir, workers=workers, force=force, address=address, progress=done)
+        wall = time.perf_counter() - t0
+        if reused:
+            console.print(f"reused {len(reused)} finished run(s) (use --force to rerun)")
+        cmd = "vergence reproduce" + (" --quick" if quick else "") + (f" --only {only}" if only else "")
+        p = build_report(runs_dir, jobs, report_dir, {
+            "command": cmd, "mode": "quick" if quick else "full", "wall": f"{wall:.0f} s",
+            "cores": str(workers or os.cpu_count())})
+        console.print(f"[green]report:[/green] {p}")
+    except VergenceError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+
+
 from vergence.cli_track import register as _register_track  # noqa: E402, I001
 _register_track(app)
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,160 @@
+"""The seeds' studies as named sets of runs (``vergence reproduce``).
+
+Each study is a list of :class:`Job` — a name and a run-config dict — so a user can print,
+copy and change any of them (``vergence reproduce --list`` shows them as TOML). ``quick``
+selects a reduced set (fewer ω, shorter runs) that finishes in about a minute on 2 cores.
+
+Geometry: every study uses the hand/marker poses of seed 001 eq. 21-22, cameras 120 mm from
+the head centre and ``Ed ψ_M = [0, −100, 545] mm``. Seed 002's lateral study has cameras at
+150 mm and ``Ed ψ_M = [0, 0, 500] mm`` (eq. 49), but with parallel optical axes (the
+fixed-camera head) the marker's outer ball then projects 317 px + its 30 px radius from the
+centre of a 640 px wide image — outside the view before anything moves — so the fixed head
+would lose the marker at every ω; the lateral studies therefore keep seed 001's head and
+relation, and the report says so.
+Seed 000's ``−150 + 150 cos(ωt)`` moves the marker 300 mm towards the robot, beyond the
+simulated PA-10's reach from the seeds' start pose, so every longitudinal study here uses
+seed 001's ``150 − 150 cos(ωt)`` (the same motion mirrored in depth).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: study name -> one-line description (report headings)
+STUDIES = {
+    "longitudinal": "Longitudinal frequency response, RM-GA, eye-vergence vs fixed (seed 001 Sect. 4)",
+    "fullsearch": "RM-GA vs full search of the fitness (seed 000 Sect. 4-5, Tables 1-2)",
+    "lateral": "Lateral frequency response and trackability, pose given (seed 002 Sect. V)",
+    "lateral_rmga": "Lateral frequency response with the RM-GA in the loop (not in the seeds)",
+}
+
+LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
+FULLSEARCH_OMEGAS = (0.618, 0.309)
+LATERAL_OMEGAS = (0.2, 0.3, 0.44, 0.6, 0.8, 1.0, 1.5, 2.0, 2.64, 3.5, 5.0, 7.0)
+LATERAL_RMGA_OMEGAS = (0.3, 0.6, 1.0, 2.0, 2.64, 4.0)
+HEADS = ("eye_vergence", "fixed")
+
+
+@dataclass(frozen=True)
+class Job:
+    study: str
+    key: str
+    config: dict[str, Any]
+
+    @property
+    def omega(self) -> float:
+        return float(self.config["target"]["omega"])
+
+    @property
+    def head(self) -> str:
+        return str(self.config["robot"]["head"])
+
+
+def _merge(base: dict[str, Any], *over: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+    for o in over:
+        for k, v in o.items():
+            if isinstance(v, dict):
+                out.setdefault(k, {}).update(v)
+            else:
+                out[k] = v
+    return out
+
+
+def _periods(omega: float, n: float, minimum: float) -> float:
+    return float(round(max(minimum, n * 2 * np.pi / omega), 3))
+
+
+def plan(quick: bool = False, only: str | None = None) -> list[Job]:
+    """All jobs of all studies (or of ``only``)."""
+    if only is not None and only not in STUDIES:
+        from vergence.errors import ConfigError
+
+        raise ConfigError(f"unknown study {only!r}; choose one of {', '.join(STUDIES)}")
+    jobs: list[Job] = []
+    rec = {"record": {"every": 10, "save_frames": True}}
+    # -- seed 001: longitudinal, RM-GA, both heads ----------------------------------------
+    for w in LONG_OMEGAS[:1] if quick else LONG_OMEGAS:
+        for head in HEADS:
+            dur = 7.5 if quick else _periods(w, 2, 10.0)
+            jobs.append(
+                Job(
+                    "longitudinal",
+                    f"long_{head}_w{w:.3f}",
+                    _merge(
+                        {"name": f"longitudinal {head} ω={w}"},
+                        rec,
+                        {
+                            "run": {"duration": dur, "seed": 1},
+                            "robot": {"head": head},
+                            "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
+                            "tracker": {"kind": "rmga"},
+                        },
+                    ),
+                )
+            )
+    # -- seed 000: RM-GA vs full search at six time points ----------------------------------
+    for w in FULLSEARCH_OMEGAS[:1] if quick else FULLSEARCH_OMEGAS:
+        dur = 6.0 if quick else _periods(w, 2, 10.0)
+        snaps = [round(float(x), 3) for x in np.linspace(dur / 7, dur * 6 / 7, 6)]
+        jobs.append(
+            Job(
+                "fullsearch",
+                f"fullsearch_w{w:.3f}",
+                _merge(
+                    {"name": f"fullsearch ω={w}"},
+                    rec,
+                    {
+                        "run": {"duration": dur, "seed": 2},
+                        "robot": {"head": "eye_vergence"},
+                        "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
+                        "tracker": {"kind": "rmga"},
+                        "record": {"snapshots": snaps},
+                    },
+                ),
+            )
+        )
+    # -- seed 002: lateral, pose given -------------------------------------------------------
+    for w in (0.5, 2.0) if quick else LATERAL_OMEGAS:
+        for head in HEADS:
+            dur = _periods(w, 2, 4.0) if quick else _periods(w, 4, 8.0)
+            jobs.append(
+                Job(
+                    "lateral",
+                    f"lat_{head}_w{w:.3f}",
+                    _merge(
+                        {"name": f"lateral {head} ω={w}"},
+                        rec,
+                        {
+                            "run": {"duration": dur, "render": False},
+                            "robot": {"head": head},
+                            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": w},
+                            "tracker": {"kind": "oracle"},
+                        },
+                    ),
+                )
+            )
+    # -- lateral with the RM-GA ---------------------------------------------------------------
+    for w in (1.0,) if quick else LATERAL_RMGA_OMEGAS:
+        for head in HEADS:
+            dur = 4.0 if quick else _periods(w, 3, 8.0)
+            jobs.append(
+                Job(
+                    "lateral_rmga",
+                    f"latga_{head}_w{w:.3f}",
+                    _merge(
+                        {"name": f"lateral RM-GA {head} ω={w}"},
+                        rec,
+                        {
+                            "run": {"duration": dur, "seed": 3},
+                            "robot": {"head": head},
+                            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": w},
+                            "tracker": {"kind": "rmga"},
+                        },
+                    ),
+                )
+            )
+    return [j for j in jobs if only is None or j.study == only]

@@ -65,3 +65,24 @@ def test_fixed_head_holds_parallel_axes(tmp_path):
     _, rf = run(tmp_path, "fixed", run={"duration": 1.0, "render": False},
                 robot={"head": "fixed"})
     assert np.abs(rf.tick["q"][:, 7:]).max() < np.radians(0.5)
+
+
+def test_ik_assisted_term_and_latency_options(tmp_path):
+    """Seed 001 eq. 13's IK term (k_ik > 0) still settles on the desired relation; with zero
+    latency the estimate in use at a frame is that frame's own."""
+    _, rf = run(tmp_path, "ik", run={"duration": 4.0, "render": False}, control={"k_ik": 2.0})
+    e_pos, e_ang = hand_error(rf)
+    assert e_pos < 1e-3 and np.degrees(e_ang) < 0.5
+    _, r0 = run(tmp_path, "lat0", run={"duration": 1.0, "render": False},
+                target={"trajectory": "lateral", "omega": 2.0, "amplitude": 0.2},
+                tracker={"latency_frames": 0})
+    _, r2 = run(tmp_path, "lat2", run={"duration": 1.0, "render": False},
+                target={"trajectory": "lateral", "omega": 2.0, "amplitude": 0.2},
+                tracker={"latency_frames": 2})
+    # estimate in use vs truth: the older the estimate, the larger the error on a moving target
+    def lag_error(r):
+        ok = r.tick["valid"] > 0.5
+        return np.abs(r.tick["target_est"][ok, 1] - r.tick["target_true"][ok, 1]).mean()
+
+    assert lag_error(r0) < lag_error(r2)
+    assert r0.tick["valid"][0] == 1.0 and r2.tick["valid"][0] == 0.0

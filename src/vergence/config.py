@@ -70,6 +70,9 @@ class TrackerSection(_M):
     kind: Literal["oracle", "rmga", "blobs"] = "oracle"
     oracle_pos_noise: float = Field(0.0, ge=0, le=0.1)
     oracle_ori_noise: float = Field(0.0, ge=0, le=0.5)
+    latency_frames: int = Field(
+        1, ge=0, le=30, description="frames between exposure and use by the controllers"
+    )
     unknown: list[Literal["x", "y", "z", "e1", "e2", "e3"]] = Field(
         default_factory=lambda: ["x", "y", "z"]  # type: ignore[arg-type,return-value]
     )

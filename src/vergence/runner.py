@@ -2,7 +2,8 @@
 
 One control tick = one physics step (1 kHz by default). Every ``1/frame_rate`` s the two
 cameras expose a frame; the tracker's estimate from frame k reaches the controllers at frame
-k+1 (one frame of latency, as an image processed during the next 33 ms would). The loop is
+k + ``tracker.latency_frames`` (default 1: one frame of latency, as an image processed during
+the next 33 ms would). The loop is
 lockstep and deterministic for a given config and seed; ``run.realtime`` paces it to the
 wall clock instead.
 
@@ -14,6 +15,7 @@ and keeps the truth apart from what the tracker sees.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +29,7 @@ from vergence.control.eye import EyeGains, EyeVergence
 from vergence.control.hand import HandGains, HandPBVS
 from vergence.control.safety import SafetyLayer
 from vergence.control.servo import ComputedTorqueServo, VelocityPIServo
-from vergence.errors import ConfigError
+from vergence.errors import ConfigError, ModelError
 from vergence.marker import DEFAULT_MARKER
 from vergence.record import RunWriter
 from vergence.robots.limits import JointLimits
@@ -129,7 +131,7 @@ class ClosedLoop:
         self.world.forward()
         c = cfg.control
         self.hand = HandPBVS(self.T_Ed_M, HandGains(c.kp_pos, c.kv_pos, c.kp_ori, c.kv_ori,
-                                                    k_ik=c.k_ik))
+                                                    k_ik=c.k_ik), ik=self._ik)
         self.eye = EyeVergence(sc.camera_half_baseline, EyeGains(c.eye_kp, c.eye_kd, c.eye_qd_max),
                                fixed=cfg.robot.head == "fixed")
         M = self.world.mass_matrix()
@@ -144,6 +146,14 @@ class ClosedLoop:
         needs_images = self.tracker.name != "oracle"
         self.renderer = StereoRenderer(self.world) if (cfg.run.render or needs_images) else None
         self.marker_pts = DEFAULT_MARKER.centers()
+
+    def _ik(self, T_W_Ed: F64, q: F64) -> F64 | None:
+        """q_Ed = f⁻¹(W ψ_d) of seed 001 eq. 11, resolved near the current posture (seed 001
+        holds q1 = 0 in its longitudinal runs; here q1 stays free so lateral targets work)."""
+        try:
+            return solve_hand_ik(self.world, T_W_Ed, q, q_rest=q, iters=60)
+        except ModelError:
+            return None
 
     def _make_tracker(self) -> PoseTracker:
         tc = self.cfg.tracker
@@ -169,7 +179,8 @@ class ClosedLoop:
         n_ticks = round(cfg.run.duration / w.dt)
         frame_period = 1.0 / cfg.run.frame_rate
         next_frame = 0.0
-        pending: tuple[PoseEstimate, F64] | None = None
+        pending: deque[tuple[PoseEstimate, F64]] = deque()
+        latency = cfg.tracker.latency_frames
         current = PoseEstimate.invalid(0.0)
         current_world = NAN7
         frames = 0
@@ -191,17 +202,7 @@ class ClosedLoop:
                     next_frame += frame_period
                     w.forward()
                     st = w.state()
-                    # 1) deliver the estimate of the previous frame (one frame of latency)
-                    if pending is not None:
-                        current, T_w_ref = pending
-                        ok = current.valid and current.fitness >= cfg.control.fitness_threshold
-                        T_ref_M = current.T_ref_target if ok else None
-                        self.hand.set_estimate(current.t, ok, T_w_ref, T_ref_M)
-                        self.eye.update(t, ok, current.position if ok else None, st.q[7:], st.qd[7:])
-                        current_world = pose7(T_w_ref @ current.T_ref_target) if ok else NAN7
-                    else:
-                        self.eye.update(t, False, None, st.q[7:], st.qd[7:])
-                    # 2) expose a new frame and run the tracker on it
+                    # 1) expose a new frame and run the tracker on it
                     t0 = time.perf_counter()
                     if self.renderer is not None:
                         frame = self.renderer.capture()
@@ -213,7 +214,17 @@ class ClosedLoop:
                     t2 = time.perf_counter()
                     timing.render += t1 - t0
                     timing.tracker += t2 - t1
-                    pending = (est, frame.rig.T_world_ref)
+                    pending.append((est, frame.rig.T_world_ref))
+                    # 2) deliver the estimate of `latency_frames` frames ago to the controllers
+                    if len(pending) > latency:
+                        current, T_w_ref = pending.popleft()
+                        ok = current.valid and current.fitness >= cfg.control.fitness_threshold
+                        T_ref_M = current.T_ref_target if ok else None
+                        self.hand.set_estimate(current.t, ok, T_w_ref, T_ref_M, st.q)
+                        self.eye.update(t, ok, current.position if ok else None, st.q[7:], st.qd[7:])
+                        current_world = pose7(T_w_ref @ current.T_ref_target) if ok else NAN7
+                    else:
+                        self.eye.update(t, False, None, st.q[7:], st.qd[7:])
                     if writer is not None:
                         T_wr = frame.rig.T_world_ref
                         est_ref = pose7(est.T_ref_target) if est.valid else NAN7

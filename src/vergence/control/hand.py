@@ -21,6 +21,7 @@ seed 000 Sect. 4: the hand holds still).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,8 +66,16 @@ def damped_pinv(J: F64, sigma_min: float, lambda_max: float, lam2: float | None 
 class HandPBVS:
     """Outer loop. Call :meth:`set_estimate` at the vision rate, :meth:`command` every tick."""
 
-    def __init__(self, T_Ed_M: F64, gains: HandGains | None = None) -> None:
+    def __init__(
+        self,
+        T_Ed_M: F64,
+        gains: HandGains | None = None,
+        ik: Callable[[F64, F64], F64 | None] | None = None,
+    ) -> None:
+        """``ik(W T_Ed, q) -> q_Ed`` (arm joints, or None if unreachable) feeds seed 001
+        eq. 13's term; it is called once per new estimate, only when ``gains.k_ik > 0``."""
         self.gains = gains or HandGains()
+        self.ik = ik
         self.T_M_Ed = inv_T(T_Ed_M)
         self.T_W_Ed: F64 | None = None
         self.v_d = np.zeros(6)  # velocity of the desired pose (world), filtered
@@ -76,8 +85,10 @@ class HandPBVS:
         self._lam2 = 0.0
         self._ticks = 0
 
-    def set_estimate(self, t: float, valid: bool, T_W_E_exposure: F64, T_E_M: F64 | None) -> None:
-        """New estimate from the frame exposed at ``t`` (hand pose at that exposure)."""
+    def set_estimate(self, t: float, valid: bool, T_W_E_exposure: F64, T_E_M: F64 | None,
+                     q: F64 | None = None) -> None:
+        """New estimate from the frame exposed at ``t`` (hand pose at that exposure);
+        ``q`` (current joints) warm-starts the IK of the optional eq. 13 term."""
         if not valid or T_E_M is None or not np.isfinite(T_E_M).all():
             self.valid = False
             self._last_t = None
@@ -94,6 +105,10 @@ class HandPBVS:
         self.T_W_Ed = T_new
         self._last_t = t
         self.valid = True
+        if self.gains.k_ik > 0 and self.ik is not None and q is not None:
+            q_new = self.ik(T_new, q)
+            if q_new is not None:  # unreachable: keep the previous q_Ed (or none)
+                self.q_Ed = np.asarray(q_new, dtype=np.float64)[:7]
 
     def error(self, T_W_E: F64) -> tuple[F64, F64]:
         """(position error W r_{E,Ed}, world rotation-error vector W R_E E Δε)."""

@@ -49,6 +49,14 @@ class RobotSection(_M):
     )
 
 
+    @field_validator("initial_hand_pose")
+    @classmethod
+    def _xyz(cls, v: list[float]) -> list[float]:
+        if len(v) != 3:
+            raise ValueError("needs three numbers [x, y, z] in metres (W p_E0)")
+        return v
+
+
 class TargetSection(_M):
     trajectory: Literal["static", "longitudinal", "lateral", "path"] = "static"
     amplitude: float = Field(0.150, ge=0, le=1.0)

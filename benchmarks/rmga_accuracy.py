@@ -28,11 +28,16 @@ from pathlib import Path
 import numpy as np
 
 from vergence.config import RunConfig
-from vergence.experiments.rmga_checks import DISTRACTORS, LOCK_M, frame_errors, rmga_config
+from vergence.experiments.rmga_checks import (
+    DISTRACTORS,
+    LOCK_M,
+    frame_errors,
+    rmga_config,
+    true_pose_fitness,
+)
 from vergence.record import RunFile
 from vergence.runner import ClosedLoop, run_config
 from vergence.spatial import inv_T
-from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
 from vergence.vision.genome import DOF_NAMES
 from vergence.vision.tracker import FITNESS_THRESHOLD
 
@@ -86,21 +91,11 @@ def lockon(seed: int, tmp: Path, frames: int = 10) -> int | None:
     return None if k is None else k + 1
 
 
-def true_pose_fitness(head: str = "eye_vergence") -> tuple[float, float]:
+def fitness_of_true_pose(head: str = "eye_vergence") -> tuple[float, float]:
     """Fitness (numba, NumPy) of the true pose on the first rendered frame of a run."""
     loop = ClosedLoop(rmga_config(0.1, robot={"head": head}))
     try:
-        assert loop.renderer is not None
-        loop.world.forward()
-        frame = loop.renderer.capture()
-        T_ref_M = inv_T(frame.rig.T_world_ref) @ loop.world.target_pose()
-        from vergence.spatial import R_to_quat
-
-        q = R_to_quat(T_ref_M[:3, :3])
-        q = q if q[0] >= 0 else -q
-        pose = np.concatenate([T_ref_M[:3, 3], q[1:]])[None, :]
-        ctx = FitnessContext.from_frame(frame)
-        return float(fitness_numba(pose, ctx)[0]), float(fitness_numpy(pose, ctx)[0])
+        return true_pose_fitness(loop)
     finally:
         loop.close()
 
@@ -211,7 +206,7 @@ def main() -> None:
             )
         )
         for head in ("eye_vergence", "fixed"):
-            fn, fp = true_pose_fitness(head)
+            fn, fp = fitness_of_true_pose(head)
             rows.append(
                 (f"(c) F(true pose), first frame, {head}", f"numba {fn:.4f}, NumPy {fp:.4f}", ">= 0.9")
             )

@@ -14,11 +14,16 @@ import numpy as np
 import pytest
 
 from vergence.config import RunConfig
-from vergence.experiments.rmga_checks import DISTRACTORS, LOCK_M, frame_errors, rmga_config
+from vergence.experiments.rmga_checks import (
+    DISTRACTORS,
+    LOCK_M,
+    frame_errors,
+    rmga_config,
+    true_pose_fitness,
+)
 from vergence.record import RunFile
 from vergence.runner import ClosedLoop, run_config
-from vergence.spatial import R_to_quat, inv_T
-from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
+from vergence.spatial import inv_T
 
 FRAME_S = 1.0 / 30.0
 
@@ -76,15 +81,7 @@ def test_fitness_at_true_pose_on_rendered_frame(settle: float) -> None:
         assert loop.renderer is not None
         if settle:
             loop.run(None)
-        loop.world.forward()
-        frame = loop.renderer.capture()
-        T_ref_M = inv_T(frame.rig.T_world_ref) @ loop.world.target_pose()
-        q = R_to_quat(T_ref_M[:3, :3])
-        q = q if q[0] >= 0 else -q
-        pose = np.concatenate([T_ref_M[:3, 3], q[1:]])[None, :]
-        ctx = FitnessContext.from_frame(frame)
-        f_nb = float(fitness_numba(pose, ctx)[0])
-        f_np = float(fitness_numpy(pose, ctx)[0])
+        f_nb, f_np = true_pose_fitness(loop)
     finally:
         loop.close()
     assert f_nb >= 0.9

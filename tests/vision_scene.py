@@ -18,23 +18,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vergence.marker import DEFAULT_MARKER, Marker3D
-from vergence.spatial import make_T
+from vergence.spatial import look_at
 from vergence.vision.camera import CameraIntrinsics, StereoRig
 from vergence.vision.frame import StereoFrame
 
 #: The desired relation of the seeds, Ed ψ_M = (0, −100 mm, 545 mm) (seed 000 eq. 18).
 TARGET = np.array([0.0, -0.100, 0.545])
-
-
-def look_at(pos: ArrayLike, target: ArrayLike) -> NDArray[np.float64]:
-    """OpenCV camera pose at ``pos`` looking at ``target`` (y of Σ_ref is 'down')."""
-    p = np.asarray(pos, dtype=np.float64)
-    z = np.asarray(target, dtype=np.float64) - p
-    z /= np.linalg.norm(z)
-    x = np.cross([0.0, 1.0, 0.0], z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return make_T(np.column_stack([x, y, z]), p)
 
 
 def make_rig(

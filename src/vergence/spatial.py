@@ -157,3 +157,14 @@ def rotation_angle(R_a: ArrayLike, R_b: ArrayLike) -> float:
     Rb = np.asarray(R_b, dtype=np.float64)
     c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def look_at(pos: ArrayLike, target: ArrayLike) -> F64:
+    """Pose of an OpenCV-convention camera at ``pos`` whose optical axis (z) points at
+    ``target``, image x horizontal (perpendicular to the frame's y axis), y 'down'."""
+    p = _v3(pos)
+    z = _v3(target) - p
+    z /= np.linalg.norm(z)
+    x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    return make_T(np.column_stack([x, np.cross(z, x), z]), p)

@@ -4,13 +4,17 @@ files (measured against the recorded truth; the tracker never sees it)."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vergence.config import RunConfig, config_from_dict
 from vergence.record import RunFile
+from vergence.spatial import R_to_quat, inv_T
+
+if TYPE_CHECKING:
+    from vergence.runner import ClosedLoop
 
 #: "locked on": 3-D position error below 20 mm
 LOCK_M = 0.020
@@ -43,3 +47,19 @@ def frame_errors(rf: RunFile) -> tuple[NDArray[np.float64], NDArray[np.float64]]
     Depth is along the hand's z, which is world −x in the seeds' geometry."""
     est, true = rf.frame["est"][:, :3], rf.frame["true"][:, :3]
     return np.linalg.norm(est - true, axis=1), np.abs(est[:, 0] - true[:, 0])
+
+
+def true_pose_fitness(loop: ClosedLoop) -> tuple[float, float]:
+    """Fitness (numba, NumPy) of the TRUE marker pose on a frame rendered now by ``loop``
+    (seed 000 eq. 2: a perfect overlap should score close to 1)."""
+    from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
+
+    if loop.renderer is None:
+        raise ValueError("the loop renders no images (run.render = false and an oracle tracker)")
+    loop.world.forward()
+    frame = loop.renderer.capture()
+    T_ref_M = inv_T(frame.rig.T_world_ref) @ loop.world.target_pose()
+    q = R_to_quat(T_ref_M[:3, :3])  # w >= 0, so its vector part is the genes' ε
+    pose = np.concatenate([T_ref_M[:3, 3], q[1:]])[None, :]
+    ctx = FitnessContext.from_frame(frame)
+    return float(fitness_numba(pose, ctx)[0]), float(fitness_numpy(pose, ctx)[0])

@@ -21,10 +21,10 @@ from typing import Any
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from vergence.marker import DEFAULT_MARKER, Marker3D
-from vergence.spatial import eps_to_quat, make_T, quat_to_R, transform_points
+from vergence.spatial import eps_to_quat, look_at, make_T, quat_to_R, transform_points
 from vergence.vision.camera import CameraIntrinsics, StereoRig
 from vergence.vision.fitness import FitnessContext, fitness_numba, fitness_numpy
 from vergence.vision.frame import StereoFrame
@@ -35,20 +35,11 @@ from vergence.vision.rmga import RMGAConfig, RMGATracker
 FRAME_PERIOD_S = 0.033
 
 
-def _look_at(pos: ArrayLike, target: ArrayLike) -> NDArray[np.float64]:
-    p = np.asarray(pos, dtype=np.float64)
-    z = np.asarray(target, dtype=np.float64) - p
-    z /= np.linalg.norm(z)
-    x = np.cross([0.0, 1.0, 0.0], z)
-    x /= np.linalg.norm(x)
-    return make_T(np.column_stack([x, np.cross(z, x), z]), p)
-
-
 def vergence_rig(target: ArrayLike = DESIRED_RELATION[:3], baseline: float = 0.24) -> StereoRig:
     """Two 640x480 cameras at x = ∓b/2 of Σ_ref, both verged on ``target``."""
     intr = CameraIntrinsics.from_fov(640, 480, 46.0)
     h = baseline / 2.0
-    return StereoRig(intr, intr, _look_at([-h, 0, 0], target), _look_at([h, 0, 0], target))
+    return StereoRig(intr, intr, look_at([-h, 0, 0], target), look_at([h, 0, 0], target))
 
 
 def draw_marker(

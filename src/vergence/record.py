@@ -128,8 +128,7 @@ class RunWriter:
     def __init__(self, path: str | Path, config_toml: str, seed: int, flush_every: int = 2000):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp_ok = not self.path.exists()
-        if not tmp_ok:
+        if self.path.exists():
             raise RunFileError(f"{self.path} exists; choose another output or delete it")
         self.f = h5py.File(self.path, "w")
         a = self.f.attrs

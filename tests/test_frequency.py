@@ -50,7 +50,9 @@ def test_fit_sinusoid_recovers_amplitude_phase_offset(
     assert f.offset == pytest.approx(offset, abs=0.01 * amp + 1e-9)
     assert f.rms_residual == pytest.approx(noise, rel=0.25)
     assert f.n_samples == int(np.sum((t >= t0) & np.isfinite(y)))
-    assert f.periods_used == pytest.approx(3.0, abs=2 * 0.005 * omega / (2 * math.pi))  # ±1 sample
+    kept = t[(t >= t0) & np.isfinite(y)]
+    assert f.periods_used == pytest.approx((kept[-1] - kept[0]) * omega / (2 * math.pi))
+    assert 2.9 < f.periods_used <= 3.0  # three periods less the samples lost at the ends
     assert -math.pi < f.phase <= math.pi
 
 

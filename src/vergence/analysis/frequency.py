@@ -42,8 +42,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vergence.analysis.metrics import T_of
 from vergence.record import RunFile
-from vergence.spatial import inv_T, make_T, quat_to_R
+from vergence.spatial import inv_T, quat_to_R
 
 F64 = NDArray[np.float64]
 
@@ -242,10 +243,6 @@ def trackability_from_points(t: ArrayLike, p: ArrayLike, t_start: float | None =
     return integral / float(tt[-1] - tt[0])
 
 
-def _pose_T(p7: F64) -> F64:
-    return make_T(quat_to_R(p7[3:]), p7[:3])
-
-
 def target_in_hand(rf: RunFile) -> F64:
     """True marker origin in the end-effector frame Σ_E, ``E p_M = (W T_E)^-1 W p_M``
     (N, 3); NaN rows where the hand or target pose is not finite."""
@@ -305,7 +302,7 @@ def tracking_errors(rf: RunFile, axis: Axis, t_start: float = 0.0) -> dict[str, 
 
     T_Ed_M = pose_from_vector(tomllib.loads(rf.config_toml)["control"]["desired_relation"])
     T_M_Ed = inv_T(T_Ed_M)
-    want = np.array([(_pose_T(m) @ T_M_Ed)[:3, 3] for m in true7])
+    want = np.array([(T_of(m) @ T_M_Ed)[:3, 3] for m in true7])
     d = hand - want
 
     def rms(x: F64) -> float:

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from vergence.analysis.metrics import T_of
 from vergence.record import RunFile
-from vergence.spatial import inv_T, quat_error
+from vergence.spatial import R_to_quat, inv_T
 from vergence.vision.camera import CameraIntrinsics, StereoRig
 from vergence.vision.frame import StereoFrame
 from vergence.vision.fullsearch import FullSearchMap, full_search
@@ -66,7 +66,7 @@ def analyse_snapshot(rf: RunFile, k: int, n: int = 301, half_range: float = 0.15
     at = rf.image_attrs[f"snap{k}_left"]
     T_ref_M = inv_T(frame.rig.T_world_ref) @ T_of(np.asarray(at["true"]))
     true_p = T_ref_M[:3, 3]
-    eps = quat_error(np.eye(3), T_ref_M[:3, :3])  # ε of the true orientation in Σ_ref
+    eps = R_to_quat(T_ref_M[:3, :3])[1:]  # ε of the true orientation in Σ_ref (w >= 0)
     base = np.concatenate([true_p, eps])
     ranges = [
         (true_p[0] - half_range, true_p[0] + half_range),

@@ -7,9 +7,14 @@ share the machine's load) and adds :func:`vergence.vision.bench.run_vision_bench
 the same process), returning one flat dict — what ``vergence bench --json`` prints. Keys:
 
 * ``rtf_oracle``, ``rtf_rmga``, ``rtf_blobs`` — real-time factor (simulated / wall seconds),
-  median of the repeats (``*_best``: the best);
-* ``<tracker>_<stage>_s`` — wall seconds of physics, render, tracker, control, record and
-  the rest, per simulated second, of the median run;
+  median of the repeats (``*_best``: the best), with the loop's defaults: the RM-GA and the
+  blob tracker pipelined (rendering and tracking of frame k on a second thread during the
+  ticks to frame k + 1, ``run.pipeline``); ``rtf_rmga_serial`` the RM-GA with everything on
+  one thread, in the same rounds (``rtf_rmga_pipeline_gain`` = their ratio);
+* ``<tracker>_<stage>_s`` — seconds of physics, render, tracker, control, record and the
+  rest, per simulated second, of the median run; ``<tracker>_wait_s`` the loop's wait for
+  the tracker's thread. Pipelined, render and tracker run beside the other stages, so the
+  stages add up to more than the wall time and ``other`` is not given;
 * ``loop_frame_ms_rmga`` — the RM-GA's wall time per video frame inside the loop;
 * the vision keys (``rmga_evals_per_s``, ``deap_evals_per_s``, ``rmga_vs_deap``,
   ``frame_ms_rmga``, ``fullsearch_301_s``, …: :mod:`vergence.vision.bench`);
@@ -27,10 +32,11 @@ from vergence.config import config_from_dict
 from vergence.runner import run_config
 
 STAGES = ("physics", "render", "tracker", "control", "record")
-TRACKERS = ("oracle", "rmga", "blobs")
+TRACKERS = ("oracle", "rmga", "blobs", "rmga_serial")
 
 
-def closed_loop_bench(duration: float = 5.0, tracker: str = "oracle") -> dict[str, float]:
+def closed_loop_bench(duration: float = 5.0, tracker: str = "oracle",
+                      pipeline: bool = True) -> dict[str, float]:
     """Run a lateral loop (rendering on, recording on) with ``tracker`` and split its wall
     time (seconds per stage, ``wall``, ``sim``, ``realtime_factor``, ``frames``)."""
     import tempfile
@@ -38,7 +44,7 @@ def closed_loop_bench(duration: float = 5.0, tracker: str = "oracle") -> dict[st
 
     cfg = config_from_dict({
         "name": "bench",
-        "run": {"duration": duration, "render": True},
+        "run": {"duration": duration, "render": True, "pipeline": pipeline},
         "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.0},
         "tracker": {"kind": tracker},
     })
@@ -47,7 +53,8 @@ def closed_loop_bench(duration: float = 5.0, tracker: str = "oracle") -> dict[st
     tm = res.timing
     parts = {k: float(getattr(tm, k)) for k in STAGES}
     out = dict(parts)
-    out["other"] = max(0.0, tm.wall - sum(parts.values()))
+    out["wait"] = tm.wait
+    out["other"] = max(0.0, tm.wall - sum(parts.values()) - tm.wait)
     out["wall"] = tm.wall
     out["sim"] = tm.sim
     out["realtime_factor"] = tm.realtime_factor
@@ -65,16 +72,21 @@ def bench_all(
     runs: dict[str, list[dict[str, float]]] = {t: [] for t in trackers}
     for _ in range(max(1, repeats)):
         for t in trackers:
-            runs[t].append(closed_loop_bench(duration, t))
+            serial = t.endswith("_serial")
+            runs[t].append(closed_loop_bench(duration, t.removesuffix("_serial"),
+                                             pipeline=not serial))
     for t, rs in runs.items():
         rtf = [r["realtime_factor"] for r in rs]
         med = rs[int(np.argsort(rtf)[len(rtf) // 2])]
         res[f"rtf_{t}"] = float(np.median(rtf))
         res[f"rtf_{t}_best"] = float(max(rtf))
-        for k in (*STAGES, "other"):
+        overlapped = med["wait"] > 0 or t in ("rmga", "blobs")
+        for k in (*STAGES, "wait", *(() if overlapped else ("other",))):
             res[f"{t}_{k}_s"] = med[k] / med["sim"]
         if t == "rmga" and med["frames"] > 0:
             res["loop_frame_ms_rmga"] = 1e3 * med["tracker"] / med["frames"]
+    if "rtf_rmga" in res and "rtf_rmga_serial" in res:
+        res["rtf_rmga_pipeline_gain"] = res["rtf_rmga"] / res["rtf_rmga_serial"]
     if vision:
         from vergence.vision.bench import run_vision_bench
 

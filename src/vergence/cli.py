@@ -177,11 +177,14 @@ def bench(
     tb.add_column("stage, wall s per simulated s")
     for t in TRACKERS:
         tb.add_column(t, justify="right")
-    for k in (*STAGES, "other"):
-        tb.add_row(k, *(f"{r[f'{t}_{k}_s']:.3f}" for t in TRACKERS))
+    for k in (*STAGES, "wait", "other"):
+        tb.add_row(k, *(f"{r[f'{t}_{k}_s']:.3f}" if f"{t}_{k}_s" in r else "—" for t in TRACKERS))
     tb.add_row("[bold]real-time factor (best)",
                *(f"{r[f'rtf_{t}']:.2f}x ({r[f'rtf_{t}_best']:.2f}x)" for t in TRACKERS))
     console.print(tb)
+    console.print(f"rmga and blobs: rendering and tracking on a second thread (run.pipeline), so "
+                  f"their stages overlap; rmga_serial: the same loop on one thread. Pipeline "
+                  f"gain for the RM-GA: {r['rtf_rmga_pipeline_gain']:.2f}x", highlight=False)
     if vision:
         from vergence.vision.bench import format_table
 

@@ -25,6 +25,9 @@ class RunSection(_M):
     realtime: bool = Field(False, description="pace the loop to wall-clock time")
     frame_rate: float = Field(30.0, gt=0, le=240)
     render: bool = Field(True, description="render camera images even for the oracle")
+    pipeline: bool = Field(
+        True, description="track frame k on a second thread during the ticks to frame k+1 "
+        "(needs tracker.latency_frames >= 1; same results, less wall time)")
 
 
 class SceneSection(_M):

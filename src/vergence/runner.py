@@ -7,6 +7,16 @@ k + ``tracker.latency_frames`` (default 1: one frame of latency, as an image pro
 the next 33 ms would). The loop is lockstep and deterministic for a given config and seed;
 ``run.realtime`` paces it to the wall clock instead.
 
+With a latency of one frame or more the tracker really can take those 33 ms: with
+``run.pipeline`` (default) a tracker that says its update depends only on the frame and its
+own state (``off_thread = True``: the RM-GA, the blob tracker) tracks frame k on a second
+thread while this one runs the control ticks up to frame k + 1; a source that captures in
+two stages (the simulated cameras: ``expose`` here, ``develop`` there) has its images
+rendered on that thread too. The estimate reaches the
+controller at the same tick as without the pipeline, so a run's numbers are the same; only
+the wall clock changes. The frame's row, and what taps see of it, follow when its estimate
+is in (one frame later than the images; a stop or the end of a run waits for it).
+
 Data flow (one way)::
 
     Scene.update(t) ──truth──────────────────────────────────────────────┐
@@ -21,11 +31,13 @@ SIGINT and SIGTERM end a run after the tick in progress: the run file is closed 
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +50,7 @@ from numpy.typing import NDArray
 from vergence.config import RunConfig, config_to_toml
 from vergence.control.controller import Observation
 from vergence.recorder import NAN7, Recorder, est_world
+from vergence.robots.protocols import JointState
 from vergence.systems import build_system
 from vergence.systems.base import System
 from vergence.taps import FrameEvent, LoopTap
@@ -60,6 +73,8 @@ class Timing:
     tracker: float = 0.0
     control: float = 0.0
     record: float = 0.0
+    wait: float = 0.0
+    """Wall seconds the loop waited for a pipelined tracker (its work is in ``tracker``)."""
     wall: float = 0.0
     sim: float = 0.0
 
@@ -122,6 +137,44 @@ class _StopRequest:
                 signal.signal(num, h)
 
 
+_Done = tuple[StereoFrame, PoseEstimate, float, float]
+"""A tracked frame: (frame, estimate, render seconds off the loop's thread, tracker seconds)."""
+
+
+@dataclass
+class _Tracked:
+    """One exposed frame on its way through the tracker to the controller and the recorder."""
+
+    index: int
+    t: float
+    T_M: F64
+    state: JointState
+    job: Future[_Done] | _Done
+    in_use: PoseEstimate | None = None
+    usable: bool = False
+
+    def result(self, timing: Timing) -> _Done:
+        """(frame, estimate, ...), waiting for a pipelined tracker if need be."""
+        if isinstance(self.job, Future):
+            t0 = time.perf_counter()
+            self.job = self.job.result()
+            timing.wait += time.perf_counter() - t0
+        return self.job
+
+
+def _track(tracker: PoseTracker, frame: StereoFrame) -> _Done:
+    t0 = time.perf_counter()
+    est = tracker.update(frame)
+    return frame, est, 0.0, time.perf_counter() - t0
+
+
+def _develop_and_track(source: Any, exposure: Any, tracker: PoseTracker) -> _Done:
+    t0 = time.perf_counter()
+    frame = source.develop(exposure)
+    _, est, _, track_s = _track(tracker, frame)
+    return frame, est, time.perf_counter() - t0 - track_s, track_s
+
+
 @dataclass
 class _Loop:
     """State carried between frame steps and control ticks of one run."""
@@ -131,7 +184,14 @@ class _Loop:
     latency: int
     next_frame: float = 0.0
     frames: int = 0
-    pending: deque[tuple[PoseEstimate, F64]] = field(default_factory=deque)
+    pending: deque[_Tracked] = field(default_factory=deque)
+    """Frames tracked (or being tracked) whose estimate has not reached the controller."""
+    unwritten: deque[_Tracked] = field(default_factory=deque)
+    """Frames whose row (and tap event) waits for their estimate."""
+    worker: ThreadPoolExecutor | None = None
+    """The tracker's thread (``run.pipeline``), None: all on the loop's thread."""
+    staged: bool = False
+    """The source's images are rendered on the tracker's thread too (expose here, develop there)."""
     current: PoseEstimate = field(default_factory=lambda: PoseEstimate.invalid(0.0))
     current_world: F64 = field(default_factory=lambda: NAN7)
     taps: tuple[LoopTap, ...] = ()
@@ -174,6 +234,9 @@ class ClosedLoop:
         rec = (Recorder(out, sy, cfg.record, config_to_toml(cfg), cfg.run.seed)
                if out is not None else None)
         lp = _Loop(Timing(), rec, cfg.tracker.latency_frames, taps=tuple(taps))
+        if cfg.run.pipeline and lp.latency >= 1 and getattr(sy.tracker, "off_thread", False):
+            lp.worker = ThreadPoolExecutor(1, thread_name_prefix="vergence-tracker")
+            lp.staged = hasattr(sy.source, "expose") and hasattr(sy.source, "develop")
         wall0 = time.perf_counter()
         reason = "finished"
         stop = _StopRequest()
@@ -190,6 +253,7 @@ class ClosedLoop:
                     if t >= lp.next_frame - 1e-9:
                         self._frame_step(lp, t, T_M, wall0, progress)
                     self._control_tick(lp, k, T_M)
+                self._write_frames(lp, wait=True)
         except KeyboardInterrupt:
             reason = "interrupted (Ctrl-C)"
             raise
@@ -197,6 +261,13 @@ class ClosedLoop:
             reason = f"error: {type(exc).__name__}: {exc}"
             raise
         finally:
+            if lp.worker is not None:
+                with contextlib.suppress(Exception):  # the run's own error is on its way up
+                    self._write_frames(lp, wait=True)
+                if lp.staged and hasattr(sy.source, "close_thread"):
+                    with contextlib.suppress(Exception):
+                        lp.worker.submit(sy.source.close_thread).result()
+                lp.worker.shutdown(wait=True, cancel_futures=True)
             tm = lp.timing
             tm.wall = time.perf_counter() - wall0
             tm.sim = robot.t
@@ -215,37 +286,38 @@ class ClosedLoop:
 
     def _frame_step(self, lp: _Loop, t: float, T_M: F64, wall0: float,
                     progress: Callable[[float], None] | None) -> None:
-        """Expose a frame, track it, deliver the estimate of ``latency`` frames ago."""
+        """Expose a frame, start tracking it, deliver the estimate of ``latency`` frames ago."""
         sy, cfg = self.system, self.cfg
         period = 1.0 / cfg.run.frame_rate
         lp.next_frame += period
         t0 = time.perf_counter()
-        frame: StereoFrame = sy.source.capture()
-        t1 = time.perf_counter()
-        est = sy.tracker.update(frame)
-        t2 = time.perf_counter()
-        lp.timing.render += t1 - t0
-        lp.timing.tracker += t2 - t1
+        job: Future[_Done] | _Done
+        if lp.worker is not None and lp.staged:
+            src: Any = sy.source
+            exposure = src.expose()
+            lp.timing.render += time.perf_counter() - t0
+            job = lp.worker.submit(_develop_and_track, src, exposure, sy.tracker)
+        else:
+            frame: StereoFrame = sy.source.capture()
+            lp.timing.render += time.perf_counter() - t0
+            job = (lp.worker.submit(_track, sy.tracker, frame) if lp.worker is not None
+                   else _track(sy.tracker, frame))
         st = sy.robot.state()
-        lp.pending.append((est, frame.rig.T_world_ref))
-        delivered: PoseEstimate | None = None
-        ok = False
+        entry = _Tracked(lp.frames, t, T_M, st, job)
+        lp.pending.append(entry)
+        lp.unwritten.append(entry)
         if len(lp.pending) > lp.latency:
-            lp.current, T_w_ref = lp.pending.popleft()
-            delivered = cur = lp.current
+            old = lp.pending.popleft()
+            old_frame, cur, _, _ = old.result(lp.timing)
+            T_w_ref = old_frame.rig.T_world_ref
+            lp.current = cur
             ok = cur.valid and cur.fitness >= cfg.control.fitness_threshold
             sy.controller.observe(Observation(t, cur, ok, T_w_ref), st)
             lp.current_world = est_world(cur, T_w_ref) if ok else NAN7
+            entry.in_use, entry.usable = cur, ok
         else:
             sy.controller.observe(None, st)
-        if lp.rec is not None:
-            lp.rec.frame(lp.frames, frame, est, T_M, t2 - t1)
-        if lp.taps:
-            t_tap = time.perf_counter()
-            ev = FrameEvent(lp.frames, t, frame, est, delivered, ok, T_M, st, t2 - t1)
-            for tap in lp.taps:
-                tap.frame(ev)
-            lp.timing.record += time.perf_counter() - t_tap
+        self._write_frames(lp, wait=False)
         lp.frames += 1
         if progress is not None:
             progress(t)
@@ -253,6 +325,27 @@ class ClosedLoop:
             lag = t - (time.perf_counter() - wall0)
             if lag > 0:
                 time.sleep(lag)
+
+    def _write_frames(self, lp: _Loop, wait: bool) -> None:
+        """Record (and show the taps) every frame whose estimate is in, oldest first; with
+        ``wait``, all of them (the end of a run)."""
+        while lp.unwritten:
+            e = lp.unwritten[0]
+            if not wait and isinstance(e.job, Future) and not e.job.done():
+                return
+            frame, est, render_s, track_s = e.result(lp.timing)
+            lp.unwritten.popleft()
+            lp.timing.render += render_s
+            lp.timing.tracker += track_s
+            if lp.rec is not None:
+                lp.rec.frame(e.index, frame, est, e.T_M, track_s)
+            if lp.taps:
+                t_tap = time.perf_counter()
+                ev = FrameEvent(e.index, e.t, frame, est, e.in_use, e.usable, e.T_M, e.state,
+                                track_s)
+                for tap in lp.taps:
+                    tap.frame(ev)
+                lp.timing.record += time.perf_counter() - t_tap
 
     def _control_tick(self, lp: _Loop, k: int, T_M: F64) -> None:
         """State → controller → safety layer → robot; record; advance the robot one tick."""

@@ -2,13 +2,21 @@
 
 :class:`StereoRenderer` and :class:`RigOnlySource` implement
 :class:`~vergence.robots.protocols.StereoSource`. Shadows are off in the model (they cost
-3-4x render time on a CPU renderer). The renderer owns an OpenGL context: close it (or use
-it as a context manager).
+3-4x render time on a CPU renderer). The renderer owns an OpenGL context per thread that
+renders: close it (or use it as a context manager).
+
+A capture comes in two stages so that the pixels can be made on another thread while the
+simulation moves on: :meth:`StereoRenderer.expose` copies what the images depend on (joint
+and mocap positions, the rig) at the frame's instant, :meth:`StereoRenderer.develop` turns
+that copy into images on a scratch copy of the simulation state. ``capture()`` is both at
+once; the images are the same bytes either way and on any thread.
 """
 
 from __future__ import annotations
 
 import contextlib
+import threading
+from dataclasses import dataclass
 from types import TracebackType
 
 import mujoco
@@ -18,7 +26,20 @@ from numpy.typing import NDArray
 from vergence.errors import RenderError
 from vergence.gl import INSTALL_HINT
 from vergence.sim.world import SimWorld
+from vergence.vision.camera import StereoRig
 from vergence.vision.frame import StereoFrame
+
+
+@dataclass(frozen=True)
+class Exposure:
+    """What a frame's images depend on, copied at its instant (see :meth:`StereoRenderer.expose`)."""
+
+    t: float
+    index: int
+    rig: StereoRig
+    qpos: NDArray[np.float64]
+    mocap_pos: NDArray[np.float64]
+    mocap_quat: NDArray[np.float64]
 
 
 class StereoRenderer:
@@ -28,33 +49,77 @@ class StereoRenderer:
 
     def __init__(self, world: SimWorld) -> None:
         self.world = world
-        intr = world.spec.intrinsics
-        try:
-            self._r = mujoco.Renderer(world.model, height=intr.height, width=intr.width)
-        except Exception as exc:  # GL context creation failures come in many types
-            raise RenderError(f"could not create a headless OpenGL context ({exc}); "
-                              f"{INSTALL_HINT}. Run `vergence doctor` for details.") from exc
+        self._lock = threading.Lock()
+        self._per_thread: dict[int, tuple[mujoco.Renderer, mujoco.MjData]] = {}
+        self._context()  # fail here, not at the first frame, where there is no GL
         self._index = 0
 
+    def _context(self) -> tuple[mujoco.Renderer, mujoco.MjData]:
+        """This thread's renderer (an OpenGL context is current in one thread only) and its
+        scratch simulation state."""
+        key = threading.get_ident()
+        found = self._per_thread.get(key)
+        if found is None:
+            intr = self.world.spec.intrinsics
+            try:
+                r = mujoco.Renderer(self.world.model, height=intr.height, width=intr.width)
+            except Exception as exc:  # GL context creation failures come in many types
+                raise RenderError(f"could not create a headless OpenGL context ({exc}); "
+                                  f"{INSTALL_HINT}. Run `vergence doctor` for details.") from exc
+            found = (r, mujoco.MjData(self.world.model))
+            with self._lock:
+                self._per_thread[key] = found
+        return found
+
     def render(self, side: str) -> NDArray[np.uint8]:
-        self._r.update_scene(self.world.data, camera=self.world.cam_ids[side])
-        return self._r.render().copy()
+        """One camera's image of the world as it is now (this thread's context)."""
+        r, _ = self._context()
+        r.update_scene(self.world.data, camera=self.world.cam_ids[side])
+        return r.render().copy()
+
+    def expose(self) -> Exposure:
+        """Stage 1 of a capture, on the simulation's thread: the rig and the positions the
+        images depend on, at the world's current instant (kinematics brought up to date)."""
+        w = self.world
+        w.forward()
+        d = w.data
+        e = Exposure(w.t, self._index, w.stereo_rig(), d.qpos.copy(), d.mocap_pos.copy(),
+                     d.mocap_quat.copy())
+        self._index += 1
+        return e
+
+    def develop(self, e: Exposure) -> StereoFrame:
+        """Stage 2, on any thread: both images of an exposure, rendered from a scratch state
+        with the exposure's positions (the world may have moved on meanwhile)."""
+        r, d = self._context()
+        m = self.world.model
+        d.qpos[:] = e.qpos
+        d.mocap_pos[:] = e.mocap_pos
+        d.mocap_quat[:] = e.mocap_quat
+        mujoco.mj_fwdPosition(m, d)
+        images = []
+        for side in ("left", "right"):
+            r.update_scene(d, camera=self.world.cam_ids[side])
+            images.append(r.render().copy())
+        return StereoFrame(e.t, images[0], images[1], e.rig, e.index)
 
     def capture(self) -> StereoFrame:
-        """Both images and the rig, all at the world's current instant (kinematics brought
-        up to date first)."""
-        self.world.forward()
-        rig = self.world.stereo_rig()
-        left = self.render("left")
-        right = self.render("right")
-        f = StereoFrame(self.world.t, left, right, rig, self._index)
-        self._index += 1
-        return f
+        """Both images and the rig, all at the world's current instant."""
+        return self.develop(self.expose())
+
+    def close_thread(self) -> None:
+        """Release the calling thread's context (a thread that rendered calls this before it
+        ends; :meth:`close` releases the rest)."""
+        with self._lock:
+            found = self._per_thread.pop(threading.get_ident(), None)
+        if found is not None:
+            found[0].close()
 
     def close(self) -> None:
-        if getattr(self, "_r", None) is not None:
-            self._r.close()
-            self._r = None  # type: ignore[assignment]
+        with self._lock:
+            rest, self._per_thread = list(getattr(self, "_per_thread", {}).values()), {}
+        for r, _ in rest:
+            r.close()
 
     def __enter__(self) -> StereoRenderer:
         return self

@@ -45,6 +45,8 @@ class BlobTriangulationTracker:
     """Blob centroids + triangulation + Kabsch (a :class:`~vergence.vision.tracker.PoseTracker`)."""
 
     name = "blobs"
+    off_thread = True
+    """``update`` depends only on the frame and this tracker's own state (runner pipeline)."""
 
     def __init__(
         self,

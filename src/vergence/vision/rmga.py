@@ -164,6 +164,8 @@ class RMGATracker:
     """RM-GA model-based stereo pose tracker (a :class:`~vergence.vision.tracker.PoseTracker`)."""
 
     name = "rmga"
+    off_thread = True
+    """``update`` depends only on the frame and this tracker's own state (runner pipeline)."""
 
     def __init__(self, config: RMGAConfig | None = None) -> None:
         self.config = config or RMGAConfig()

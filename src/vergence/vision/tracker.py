@@ -53,7 +53,13 @@ class PoseEstimate:
 
 @runtime_checkable
 class PoseTracker(Protocol):
-    """Anything that turns stereo frames into pose estimates."""
+    """Anything that turns stereo frames into pose estimates.
+
+    A tracker whose ``update`` reads nothing but the frame and its own state may say so with
+    a class attribute ``off_thread = True``: the closed loop then tracks on a second thread
+    while it runs the control ticks (see :mod:`vergence.runner`). Without it (the oracle,
+    which reads the scene's truth) the loop calls ``update`` on its own thread.
+    """
 
     name: str
 

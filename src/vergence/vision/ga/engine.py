@@ -258,7 +258,7 @@ class RealTimeGA:
 _ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def begin_generation(ga: GAArrays) -> tuple[F64, F64]:  # pragma: no cover - compiled
     """Breed the next generation from the last ranking (not on a fresh population) and
     decode it; returns ``(poses, fitness)``: the (n, 7) poses to evaluate and the (n,)
@@ -274,7 +274,7 @@ def begin_generation(ga: GAArrays) -> tuple[F64, F64]:  # pragma: no cover - com
     return poses, fit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def end_generation(ga: GAArrays) -> None:  # pragma: no cover - compiled
     """Rank the evaluated generation (best first) and count it."""
     _sort(ga)
@@ -283,7 +283,7 @@ def end_generation(ga: GAArrays) -> None:  # pragma: no cover - compiled
     state[_EVALUATIONS] += ga[0].shape[0]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sort(ga: GAArrays) -> None:  # pragma: no cover - compiled
     """Population and fitness sorted by decreasing fitness, stable (ties keep their order,
     NaN ranks last)."""
@@ -302,7 +302,7 @@ def _sort(ga: GAArrays) -> None:  # pragma: no cover - compiled
             pop[i, w] = nxt[i, w]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _span_mask(lo: int, hi: int) -> np.uint64:  # pragma: no cover - compiled
     """Bits ``[lo, hi)`` of a word, most significant first (bounds clipped to 0..64)."""
     lo = min(max(lo, 0), 64)
@@ -312,7 +312,7 @@ def _span_mask(lo: int, hi: int) -> np.uint64:  # pragma: no cover - compiled
     return a ^ b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _breed(
     pop: NDArray[np.uint64], L: int, n_keep: int, elite: int, immigrants: int, rate: float,
     log1m_rate: float, s: NDArray[np.uint64], out: NDArray[np.uint64],

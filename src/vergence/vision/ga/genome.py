@@ -283,7 +283,7 @@ class GenomeSpec:
         return rng.integers(0, 2, size=(n, self.length), dtype=np.uint8)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _rel_to_pose(qc: F64, ex: float, ey: float, ez: float, out: F64, i: int) -> None:  # pragma: no cover
     """``out[i, 3:7] = q_c ⊗ q(ε)``."""
     w, ex, ey, ez = eps_quat(ex, ey, ez)
@@ -294,7 +294,7 @@ def _rel_to_pose(qc: F64, ex: float, ey: float, ez: float, out: F64, i: int) -> 
     out[i, 6] = a * ez + b * ey - c * ex + d * w
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _params_to_poses(P: F64, qc: F64, out: F64) -> None:  # pragma: no cover - compiled
     for i in range(P.shape[0]):
         out[i, 0] = P[i, 0]
@@ -303,7 +303,7 @@ def _params_to_poses(P: F64, qc: F64, out: F64) -> None:  # pragma: no cover - c
         _rel_to_pose(qc, P[i, 3], P[i, 4], P[i, 5], out, i)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def decode_words(
     words: NDArray[np.uint64],
     nbits: int,

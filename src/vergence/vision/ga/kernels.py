@@ -69,7 +69,7 @@ class CameraArrays:
         )
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def eps_quat(ex: float, ey: float, ez: float) -> tuple[float, float, float, float]:  # pragma: no cover
     """(w, x, y, z) of the quaternion with vector part ε (|ε| clipped to 1, w ≥ 0), as
     :func:`vergence.spatial.eps_to_quat`."""
@@ -80,7 +80,7 @@ def eps_quat(ex: float, ey: float, ez: float) -> tuple[float, float, float, floa
     return math.sqrt(1.0 - e2), ex, ey, ez
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def pose_rt(poses: F64, i: int) -> tuple[float, ...]:  # pragma: no cover - compiled
     """(tx, ty, tz, r00, r01, r02, r10, r11, r12, r20, r21, r22) of pose row ``i``."""
     if poses.shape[1] == 6:
@@ -103,7 +103,7 @@ def pose_rt(poses: F64, i: int) -> tuple[float, ...]:  # pragma: no cover - comp
     )  # fmt: skip
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def apply_rt(
     rt: tuple[float, ...], x: float, y: float, z: float
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
@@ -115,7 +115,7 @@ def apply_rt(
     )
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def to_camera(
     rot: F64, t: F64, c: int, x: float, y: float, z: float
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
@@ -127,7 +127,7 @@ def to_camera(
     )
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def distort_affine(
     d: F64, c: int, x: float, y: float
 ) -> tuple[float, float, float, float, float, float]:  # pragma: no cover - compiled
@@ -153,14 +153,14 @@ def distort_affine(
     )  # fmt: skip
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def distort(d: F64, c: int, x: float, y: float) -> tuple[float, float]:  # pragma: no cover
     """OpenCV lens model on normalised coordinates (camera ``c``'s ``k1, k2, p1, p2, k3``)."""
     r = distort_affine(d, c, x, y)
     return r[0], r[1]
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def to_pixel(
     k: F64, d: F64, has_dist: B1, c: int, x: float, y: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -170,7 +170,7 @@ def to_pixel(
     return k[c, 0] * x + k[c, 2], k[c, 1] * y + k[c, 3]
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def bilinear(img: NDArray[np.float32], u: float, v: float) -> tuple[bool, float]:  # pragma: no cover
     """``(inside, value)`` of ``img`` at the sub-pixel point (u, v) (pixel centres at
     integers); ``inside`` is False (value 0) where the 2x2 stencil leaves the image. (No NaN

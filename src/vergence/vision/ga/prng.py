@@ -35,12 +35,12 @@ def seed_state(rng: np.random.Generator) -> U64:
     return s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _rotl(x: np.uint64, k: int) -> np.uint64:  # pragma: no cover - compiled
     return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def next_u64(s: U64) -> np.uint64:  # pragma: no cover - compiled
     """Next 64 bits of xoshiro256** (state ``s`` advances)."""
     result = _rotl(s[1] * np.uint64(5), 7) * np.uint64(9)
@@ -54,19 +54,19 @@ def next_u64(s: U64) -> np.uint64:  # pragma: no cover - compiled
     return result
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def uniform(s: U64) -> float:  # pragma: no cover - compiled
     """Uniform double in [0, 1)."""
     return float(next_u64(s) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def below(s: U64, n: int) -> int:  # pragma: no cover - compiled
     """Uniform integer in [0, n), 1 ≤ n < 2³²."""
     return int(((next_u64(s) >> np.uint64(32)) * np.uint64(n)) >> np.uint64(32))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def geometric(s: U64, log1m_p: float, cap: int) -> int:  # pragma: no cover - compiled
     """Failures before the first success of Bernoulli(p) trials, ``log1m_p = ln(1 − p)``
     (< 0), capped at ``cap`` (a gap past the end of what is mutated)."""

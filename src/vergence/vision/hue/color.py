@@ -108,7 +108,7 @@ class HueScorer:
         return out
 
 
-@njit(cache=True)  # no fastmath: the products must round as OpenCV's multiply does
+@njit(cache=True, nogil=True)  # no fastmath: the products must round as OpenCV's multiply does
 def _score_planes(
     hsv: NDArray[np.uint8], hue_lut: F32, sat_lut: F32, val_lut: F32, out: F32
 ) -> None:  # pragma: no cover - compiled

@@ -206,7 +206,7 @@ def as_poses(poses: ArrayLike) -> F64:
     return P
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _ball_sums(
     scores: F32, rot: F64, tt: F64, k: F64, d: F64, hd: NDArray[np.bool_], c: int, b: int,
     X: float, Y: float, Z: float, radius: float, factors: F64, n_inner: int,
@@ -252,7 +252,7 @@ def _ball_sums(
     return acc_in, acc_out, n_in, n_out
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, nogil=True, fastmath=True, inline="always")
 def _bilinear_at(flat: F32, o: int, w: int, ax: float, ay: float) -> float:  # pragma: no cover
     """Bilinear read of a flattened plane whose 2x2 stencil starts at offset ``o``."""
     a00 = flat[o]
@@ -264,7 +264,7 @@ def _bilinear_at(flat: F32, o: int, w: int, ax: float, ay: float) -> float:  # p
     return top + ay * (bot - top)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _kernel(
     poses: F64, i0: int, i1: int, scores: F32, flat: F32, rot: F64, tt: F64, k: F64, d: F64,
     hd: NDArray[np.bool_], centres: F64, radii: F64, offsets: F64, n_in: int, norm: float,
@@ -383,7 +383,7 @@ def _kernel(
         out[i] = F if F > 0.0 else 0.0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def _kernel_parallel(
     poses: F64, chunk: int, scores: F32, flat: F32, rot: F64, tt: F64, k: F64, d: F64,
     hd: NDArray[np.bool_], centres: F64, radii: F64, offsets: F64, n_in: int, norm: float,
@@ -396,7 +396,7 @@ def _kernel_parallel(
                 centres, radii, offsets, n_in, norm, out)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _evidence_kernel(
     poses: F64, scores: F32, rot: F64, tt: F64, k: F64, d: F64, hd: NDArray[np.bool_],
     centres: F64, radii: F64, factors: F64, n_inner: int, cos_a: F64, sin_a: F64,
@@ -448,7 +448,7 @@ def fitness_numba(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _evolve_frame(
     ga: GAArrays, n_gen: int, scores: F32, flat: F32, rot: F64, tt: F64, k: F64, d: F64,
     hd: NDArray[np.bool_], centres: F64, radii: F64, offsets: F64, n_in: int, norm: float,

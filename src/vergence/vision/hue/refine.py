@@ -95,7 +95,7 @@ class Refinement:
     converged: bool
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _edges_kernel(
     pose: F64, scores: NDArray[np.float32], rot: F64, tt: F64, k: F64, d: F64,
     hd: NDArray[np.bool_], centres: F64, radii: F64, rays: int, s0: float, s1: float,
@@ -172,7 +172,7 @@ def _edges_kernel(
     return n
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _residual_kernel(
     poses: F64, rays: F64, meta: I64, n: int, rot: F64, tt: F64, k: F64,
     centres: F64, radii: F64, out: F64,
@@ -251,7 +251,7 @@ def outline_fit(ctx: FitnessContext, pose: F64, s: RefineSettings) -> tuple[I64,
     return count, med, bias
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _group_stats(
     r: F64, meta: I64, use_bias: bool, count: I64, med: F64, bias: F64
 ) -> None:  # pragma: no cover - compiled
@@ -269,7 +269,7 @@ def _group_stats(
                 med[c, b] = np.median(np.abs(rb - bias[c]))
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _normal_equations(
     R: F64, h: float, img: I64, n_bias: int, bias: F64, huber: float, reject: float
 ) -> tuple[F64, F64, float, F64]:  # pragma: no cover - compiled

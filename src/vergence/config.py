@@ -146,6 +146,36 @@ class RecordSection(_M):
     )
 
 
+class HumanoidSection(_M):
+    """The humanoid of seed 004 (``system = "humanoid"``): task, loop and mis-calibration."""
+
+    task: Literal["stack", "screw", "hold"] = Field(
+        "stack", description="stack: blue on green, yellow on top (Sect. 4); screw: 45 mm/s along "
+        "and 0.35 rad/s about the gripper's z for 7 s (Fig. 5); hold: keep still (tests)")
+    loop: Literal["ekf", "open_loop"] = Field(
+        "ekf", description="ekf: the gripper tracked by the EKF in the loop; open_loop: look once, "
+        "then move by the arm's kinematics and the hand-eye model (the baseline)")
+    layout_seed: int | None = Field(None, description="random block layout (None: run.seed; "
+                                    "-1: the fixed default layout)")
+    miscalibrated: bool = Field(False, description="draw a mis-calibration of the truth from "
+                                "run.seed with the magnitudes below")
+    hand_eye_mm: float = Field(10.0, ge=0, le=100, description="hand-eye translation error (mm)")
+    hand_eye_deg: float = Field(5.0, ge=0, le=30, description="hand-eye rotation error (deg)")
+    baseline_pct: float = Field(5.0, ge=0, le=30, description="camera baseline error (%)")
+    focal_pct: float = Field(5.0, ge=0, le=30, description="focal length error (%)")
+    link_pct: float = Field(5.0, ge=0, le=30, description="arm link length errors (%)")
+    joint_offset_deg: float = Field(1.0, ge=0, le=10, description="arm joint zero offsets (deg)")
+    baseline: float = Field(0.100, gt=0.02, lt=0.5, description="camera baseline b (m)")
+    focal_px: float = Field(400.0, gt=50, lt=5000, description="focal length f (px)")
+    width: int = Field(320, ge=64, le=2048)
+    height: int = Field(240, ge=48, le=2048)
+    c1: float = Field(2.0, gt=0, le=20, description="position gain c1 (1/s), eq. 3")
+    c2: float = Field(2.0, gt=0, le=20, description="orientation gain c2 (1/s), eq. 3")
+    gaze_gain: float = Field(3.0, gt=0, le=20, description="k_α f = k_β f of eq. 4 (1/s)")
+    max_speed: float = Field(0.08, gt=0, le=0.5, description="gripper speed cap (m/s)")
+    max_rate: float = Field(0.8, gt=0, le=3.0, description="gripper rotation-rate cap (rad/s)")
+
+
 class RunConfig(_M):
     name: str = "run"
     system: str = Field("pa10", description="which robot + head + target set-up (vergence.systems)")
@@ -156,6 +186,7 @@ class RunConfig(_M):
     tracker: TrackerSection = TrackerSection()
     control: ControlSection = ControlSection()
     record: RecordSection = RecordSection()
+    humanoid: HumanoidSection = HumanoidSection()
 
     @field_validator("system")
     @classmethod

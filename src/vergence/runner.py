@@ -32,6 +32,7 @@ SIGINT and SIGTERM end a run after the tick in progress: the run file is closed 
 from __future__ import annotations
 
 import contextlib
+import json
 import signal
 import threading
 import time
@@ -92,6 +93,8 @@ class RunResult:
     stop_reason: str = "finished"
     final_hand_error: F64 = field(default_factory=lambda: np.full(2, np.nan))
     """(position m, angle rad) of the end-effector against its desired pose at the end."""
+    outcome: dict[str, Any] = field(default_factory=dict)
+    """The system's verdict on the run (:attr:`System.outcome`; empty for the PA-10)."""
 
 
 class RunStopped(KeyboardInterrupt):
@@ -252,6 +255,8 @@ class ClosedLoop:
                     T_M = sy.scene.update(t)
                     if t >= lp.next_frame - 1e-9:
                         self._frame_step(lp, t, T_M, wall0, progress)
+                        if sy.done():  # the system's task ended (default: never)
+                            break
                     self._control_tick(lp, k, T_M)
                 self._write_frames(lp, wait=True)
         except KeyboardInterrupt:
@@ -272,7 +277,10 @@ class ClosedLoop:
             tm.wall = time.perf_counter() - wall0
             tm.sim = robot.t
             clamps = sy.safety.counts()
+            outcome = _outcome(sy)
             if rec is not None:
+                if outcome:
+                    rec.writer.set_attrs(outcome=json.dumps(outcome, default=_json_default))
                 rec.close(reason == "finished", reason,
                           clamps_speed=clamps["speed"], clamps_position=clamps["position"],
                           clamps_torque=clamps["torque"], nonfinite_commands=clamps["nonfinite"],
@@ -282,7 +290,8 @@ class ClosedLoop:
         path = Path(out) if out else None
         if stop.signum is not None:
             raise RunStopped(stop.signum, reason, path)
-        return RunResult(path, lp.timing, clamps, lp.frames, reason, sy.controller.task_error())
+        return RunResult(path, lp.timing, clamps, lp.frames, reason, sy.controller.task_error(),
+                         outcome)
 
     def _frame_step(self, lp: _Loop, t: float, T_M: F64, wall0: float,
                     progress: Callable[[float], None] | None) -> None:
@@ -365,6 +374,20 @@ class ClosedLoop:
         tm.control += t4 - t3
         tm.record += t5 - t4
         tm.physics += t6 - t5
+
+
+def _json_default(o: object) -> object:
+    if isinstance(o, np.ndarray | np.generic):
+        return o.tolist()
+    return str(o)
+
+
+def _outcome(sy: System) -> dict[str, Any]:
+    """The system's outcome hook, never raising (an error is reported in the outcome)."""
+    try:
+        return dict(sy.outcome())
+    except Exception as exc:  # the run's own result must still be written
+        return {"error": f"outcome failed: {type(exc).__name__}: {exc}"}
 
 
 def run_config(cfg: RunConfig, out: str | Path | None,

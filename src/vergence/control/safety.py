@@ -20,9 +20,10 @@ F64 = NDArray[np.float64]
 
 
 class SafetyLayer:
-    """Clamp and count. ``margin`` (rad) is the braking zone before a position limit."""
+    """Clamp and count. ``margin`` (rad) is the braking zone before a position limit (one
+    number, or one per joint: a slide joint's in m)."""
 
-    def __init__(self, limits: JointLimits, margin: float = 0.05, brake_gain: float = 10.0):
+    def __init__(self, limits: JointLimits, margin: float | F64 = 0.05, brake_gain: float = 10.0):
         self.limits = limits
         self.margin = margin
         self.brake_gain = brake_gain

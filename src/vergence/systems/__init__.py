@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 #: system name -> module that builds it
 SYSTEMS: dict[str, str] = {
     "pa10": "vergence.systems.pa10",
+    "humanoid": "vergence.systems.humanoid",
 }
 DEFAULT_SYSTEM = "pa10"
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +49,14 @@ class System:
     target_points: F64
     """Points of the target model in its frame Σ_M (in view = all of them in both images)."""
     world: SimWorld | None = None
+    done: Callable[[], bool] = field(default=lambda: False)
+    """Checked after every vision frame: True ends the run there (a task that finished or
+    gave up; the run file is complete). Default: never (the run lasts ``run.duration``)."""
+    outcome: Callable[[], dict[str, Any]] = field(default=dict)
+    """The run's result as the system judges it (task success, failure reasons), taken at
+    the end of the run; stored in the run file's ``outcome`` attribute (JSON) when not empty."""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """System-specific handles for studies and tests (e.g. the humanoid's truth scene)."""
 
     def close(self) -> None:
         self.source.close()

@@ -1,0 +1,184 @@
+"""Model-based gripper pose estimation with an extended Kalman filter (seed 004 Sect. 2.3).
+
+State ``x = [ρ, ρ̇]`` (eq. 11), ``ρ = [X, Y, Z, φ, θ, ψ]``: the gripper pose in the head base
+frame B with roll-pitch-yaw angles, ``H_G^B(ρ)`` of eq. 10 (``R = Rz(ψ) Ry(θ) Rx(φ)``). The
+dynamics are the constant-velocity model of eq. 12 with a constant diagonal Q; the measurement
+is the B-frame position of each of the n_g model points (eq. 13), predicted by
+``M(x) = H_G^B(ρ) g_i^G`` (eq. 14). A point that is not measured (occluded) keeps its row with
+a huge variance in R (the seed's way of removing it), its residual set to zero.
+
+Measurement noise: the seed's R is diagonal with one position variance. Stereo depth is much
+less certain than the lateral position (at 0.5 m with b = 100 mm and f = 400 px about 5x), so
+each point's 3x3 block here is eq. 8's pixel noise propagated into B
+(:func:`vergence.vision.points.triangulation_cov`); ``diagonal_R=True`` gives the seed's form.
+
+Why not filterpy: its ``ExtendedKalmanFilter`` has no iterated update, which the start-up needs
+(the seed starts from the measured position of one point and zero angles; one linearised step
+from zero angles does not reach a gripper turned by 90°, a few Gauss-Newton iterations on the
+same measurements do), and the filter here is 12 states and a few dozen lines of numpy.
+
+The seed's Euler angles are singular at θ = ±90° (the gripper's x axis along B's z): the tasks
+keep away from it (see :mod:`vergence.tasks.humanoid`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+
+#: variance given to an unmeasured (occluded) point's coordinates (m²)
+OCCLUDED_VAR = 1.0e4
+
+
+def euler_R(phi: float, theta: float, psi: float) -> F64:
+    """Eq. 10's rotation ``Rz(ψ) Ry(θ) Rx(φ)``."""
+    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    return np.array(
+        [
+            [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+            [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+            [-st, sf * ct, cf * ct],
+        ]
+    )
+
+
+def euler_from_R(R: F64) -> F64:
+    """(φ, θ, ψ) of a rotation (inverse of :func:`euler_R`, θ in [-π/2, π/2])."""
+    theta = -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
+    phi = np.arctan2(R[2, 1], R[2, 2])
+    psi = np.arctan2(R[1, 0], R[0, 0])
+    return np.array([phi, theta, psi])
+
+
+def _euler_dR(phi: float, theta: float, psi: float) -> tuple[F64, F64, F64]:
+    """∂R/∂φ, ∂R/∂θ, ∂R/∂ψ of eq. 10."""
+    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    Rz = np.array([[cp, -sp, 0], [sp, cp, 0], [0, 0, 1.0]])
+    Ry = np.array([[ct, 0, st], [0, 1.0, 0], [-st, 0, ct]])
+    Rx = np.array([[1.0, 0, 0], [0, cf, -sf], [0, sf, cf]])
+    dRz = np.array([[-sp, -cp, 0], [cp, -sp, 0], [0, 0, 0.0]])
+    dRy = np.array([[-st, 0, ct], [0, 0, 0.0], [-ct, 0, -st]])
+    dRx = np.array([[0.0, 0, 0], [0, -sf, -cf], [0, cf, -sf]])
+    return Rz @ Ry @ dRx, Rz @ dRy @ Rx, dRz @ Ry @ Rx
+
+
+def pose_matrix(rho: F64) -> F64:
+    """``H_G^B(ρ)`` (eq. 10) as a 4x4."""
+    T = np.eye(4)
+    T[:3, :3] = euler_R(rho[3], rho[4], rho[5])
+    T[:3, 3] = rho[:3]
+    return T
+
+
+@dataclass(frozen=True)
+class EKFNoise:
+    """Q per frame (diagonal, eq. 12's unmodelled dynamics) and the pixel noise behind R."""
+
+    pos: float = 0.5e-3
+    """σ of position per frame (m)."""
+    ang: float = 0.01
+    """σ of each Euler angle per frame (rad)."""
+    vel: float = 0.01
+    """σ of the linear velocity change per frame (m/s)."""
+    rate: float = 0.1
+    """σ of the Euler-rate change per frame (rad/s)."""
+    pixel: float = 0.3
+    """σ of a feature's centroid (px), propagated through eq. 8 into R."""
+
+
+class GripperEKF:
+    """Eq. 10-14 over ``n`` model points."""
+
+    def __init__(self, noise: EKFNoise | None = None, diagonal_R: bool = False) -> None:
+        self.noise = noise or EKFNoise()
+        self.diagonal_R = diagonal_R
+        self.x = np.zeros(12)
+        self.P = np.eye(12)
+        nz = self.noise
+        self.Q = np.diag([nz.pos**2] * 3 + [nz.ang**2] * 3 + [nz.vel**2] * 3 + [nz.rate**2] * 3)
+        self.t: float | None = None
+
+    # --- model -----------------------------------------------------------------------------
+    @staticmethod
+    def measure(rho: F64, g_G: F64) -> tuple[F64, F64]:
+        """``M(x)`` (eq. 14): (n, 3) model points in B, and its (3n, 12) Jacobian."""
+        R = euler_R(rho[3], rho[4], rho[5])
+        dR = _euler_dR(rho[3], rho[4], rho[5])
+        n = len(g_G)
+        m = g_G @ R.T + rho[:3]
+        H = np.zeros((3 * n, 12))
+        for i in range(n):
+            r = slice(3 * i, 3 * i + 3)
+            H[r, 0:3] = np.eye(3)
+            for k in range(3):
+                H[r, 3 + k] = dR[k] @ g_G[i]
+        return m, H
+
+    # --- filter ----------------------------------------------------------------------------
+    def initialize(self, t: float, p0: F64, pos_sigma: float = 0.05, ang_sigma: float = 2.0) -> None:
+        """The seed's start: translation at a measured gripper point, every other element 0."""
+        self.x = np.zeros(12)
+        self.x[:3] = p0
+        self.P = np.diag([pos_sigma**2] * 3 + [ang_sigma**2] * 3 + [0.05**2] * 3 + [0.2**2] * 3)
+        self.t = t
+
+    def predict(self, t: float) -> None:
+        """Eq. 12 from the last sample to ``t``."""
+        if self.t is None:
+            self.t = t
+            return
+        dt = t - self.t
+        if dt <= 0:
+            return
+        F = np.eye(12)
+        F[:6, 6:] = dt * np.eye(6)
+        self.x = F @ self.x
+        self.P = F @ self.P @ F.T + self.Q
+        self.t = t
+
+    def _R(self, covs: list[F64 | None]) -> F64:
+        n = len(covs)
+        R = np.zeros((3 * n, 3 * n))
+        for i, c in enumerate(covs):
+            r = slice(3 * i, 3 * i + 3)
+            if c is None:
+                R[r, r] = OCCLUDED_VAR * np.eye(3)
+            else:
+                R[r, r] = np.diag(np.diag(c)) if self.diagonal_R else c
+        return R
+
+    def update(self, g_G: F64, z: F64, covs: list[F64 | None], iterations: int = 1) -> F64:
+        """Measurement update with model points ``g_G`` (n, 3) and measured ``z`` (n, 3) in B;
+        ``covs[i]`` None = point i unmeasured. ``iterations`` > 1: iterated EKF (start-up).
+        Returns the (n, 3) residuals of the measured points after the update (NaN unmeasured)."""
+        seen = np.array([c is not None for c in covs])
+        R = self._R(covs)
+        x_prior, P_prior = self.x.copy(), self.P
+        x_i = x_prior.copy()
+        K = H = None
+        for _ in range(max(1, iterations)):
+            m, H = self.measure(x_i[:6], g_G)
+            res = np.where(seen[:, None], z - m, 0.0).ravel()
+            S = H @ P_prior @ H.T + R
+            K = np.linalg.solve(S, H @ P_prior).T
+            # iterated EKF (Gauss-Newton on the same measurement): linearise at x_i
+            x_i = x_prior + K @ (res - H @ (x_prior - x_i))
+        assert K is not None and H is not None
+        self.x = x_i
+        IKH = np.eye(12) - K @ H
+        self.P = IKH @ P_prior @ IKH.T + K @ R @ K.T  # Joseph form
+        self.x[3:6] = (self.x[3:6] + np.pi) % (2 * np.pi) - np.pi
+        m, _ = self.measure(self.x[:6], g_G)
+        return np.where(seen[:, None], z - m, np.nan)
+
+    @property
+    def rho(self) -> F64:
+        return self.x[:6].copy()
+
+    def pose(self) -> F64:
+        """``H_G^B`` of the current estimate (4x4)."""
+        return pose_matrix(self.x[:6])

@@ -1,0 +1,349 @@
+"""The humanoid's vision (seed 004 Sect. 2.3 and 3): the gripper's LEDs tracked by the EKF, and
+the blocks' colour spots measured in the head base frame B.
+
+* Start-up: each LED is lit alone for one frame, in turn, so every measured feature belongs to a
+  known model point; after one round (n_g frames) the filter starts from the measured position
+  of one point and zero angles (Sect. 2.3), with an iterated update on the round's measurements.
+  If that does not fit (residual RMS over :attr:`GripperTracker.init_tol`) the same
+  measurements are tried from other start angles; fewer than 3 LEDs seen: another round.
+* Tracking: every LED lit; the predicted model points are projected into both images (eq. 5-6)
+  and each LED is looked for only in a window of interest around its projection; a blob is
+  associated with the nearest projected LED (each blob once), a model point whose LED faces
+  away from the cameras or is not matched is occluded (R inflated, :mod:`vergence.vision.ekf`).
+  A blob much smaller than a whole LED at that depth (partly hidden: its centroid is biased)
+  is rejected. Fewer than 3 matched LEDs for :attr:`GripperTracker.lost_frames` frames: start-up
+  again.
+* Spots: the largest blob of each block colour in each image, paired on the same rows, by
+  eq. 8 and eq. 9.
+
+What it reads: the two images; the rig of the frame (the *model* of the head: baseline, focal
+length, and the pan/tilt encoders through eq. 9, built by the system's source, not the true
+cameras); the grasp width from the gripper encoder. Never the truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vergence.spatial import R_to_quat
+from vergence.vision.ekf import EKFNoise, GripperEKF, euler_from_R, euler_R
+from vergence.vision.frame import StereoFrame
+from vergence.vision.points import (
+    LED_FILTER,
+    SPOT_FILTERS,
+    Blob,
+    PointMeasurement,
+    StereoModel,
+    find_blobs,
+    largest,
+    measure_point,
+    project,
+    to_hsv,
+)
+from vergence.vision.tracker import PoseEstimate
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GripperModel:
+    """The n_g model points ``g_i^G`` (Fig. 3) as a function of the grip encoder ``s``:
+    ``points_open + s * slide``; ``normals``: each LED's outward direction in G."""
+
+    points_open: F64
+    slide: F64
+    normals: F64
+    led_radius: float = 0.004
+
+    @property
+    def n(self) -> int:
+        return len(self.points_open)
+
+    def points(self, s: float) -> F64:
+        return self.points_open + s * self.slide
+
+
+class LedBank(Protocol):
+    """The gripper's individually switched LEDs."""
+
+    def set(self, on: Sequence[bool]) -> None: ...
+
+
+@dataclass(frozen=True)
+class SpotSeen:
+    """A block spot measured in B this frame, with its pixels."""
+
+    p_B: F64  # noqa: N815 (the seed's frame superscript)
+    uv_left: tuple[float, float]
+    uv_right: tuple[float, float]
+    area: int = 0
+    """The smaller of the two blobs (px)."""
+
+
+@dataclass(frozen=True)
+class GripperEstimate(PoseEstimate):
+    """A :class:`PoseEstimate` of the gripper pose in B (``T_ref_target`` = ``H_G^B``) plus what
+    the controller needs from the same frame."""
+
+    spots: dict[str, SpotSeen] = field(default_factory=dict)
+    leds_matched: int = 0
+    phase: str = "startup"
+    """"startup" (LEDs flashing), "track" (the filter runs)."""
+    rho: F64 = field(default_factory=lambda: np.full(6, np.nan))
+    """The filter's ρ = [X, Y, Z, φ, θ, ψ] (eq. 10)."""
+
+
+def _stereo_model(frame: StereoFrame) -> tuple[StereoModel, F64]:
+    rig = frame.rig
+    m = StereoModel(b=rig.baseline, f=rig.left.fx, cx=rig.left.cx, cy=rig.left.cy)
+    return m, rig.T_ref_left[:3, :3]
+
+
+def measure_spots(
+    hsv_l: NDArray[np.uint8], hsv_r: NDArray[np.uint8], model: StereoModel, R_BC: F64, min_area: int = 6
+) -> dict[str, SpotSeen]:
+    """Each block colour's spot in B (largest blob per image, same rows), eq. 8-9."""
+    out: dict[str, SpotSeen] = {}
+    for name, filt in SPOT_FILTERS.items():
+        bl = largest(find_blobs(hsv_l, filt, min_area=min_area))
+        br = largest(find_blobs(hsv_r, filt, min_area=min_area))
+        if bl is None or br is None:
+            continue
+        pm = measure_point(model, R_BC, bl, br)
+        if pm is not None:
+            out[name] = SpotSeen(pm.p_B, pm.uv_left, pm.uv_right, min(bl.area, br.area))
+    return out
+
+
+class GripperTracker:
+    """LED start-up, EKF tracking and spot measurement: a
+    :class:`~vergence.vision.tracker.PoseTracker` whose estimates are :class:`GripperEstimate`."""
+
+    name = "gripper_ekf"
+
+    def __init__(
+        self,
+        model: GripperModel,
+        leds: LedBank,
+        grip: Callable[[], float],
+        noise: EKFNoise | None = None,
+        window: int = 14,
+        gate: float = 9.0,
+        init_tol: float = 0.010,
+        lost_frames: int = 6,
+        min_fill: float = 0.6,
+    ) -> None:
+        self.model = model
+        self.leds = leds
+        self.grip = grip
+        self.noise = noise or EKFNoise()
+        self.window = window
+        self.gate = gate
+        self.init_tol = init_tol
+        self.lost_frames = lost_frames
+        self.min_fill = min_fill
+        self.init_rms = float("nan")
+        self.ekf = GripperEKF(self.noise)
+        self.reset()
+
+    # --- life cycle --------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        self.phase = "startup"
+        self._flash = 0
+        self._flash_meas: dict[int, PointMeasurement] = {}
+        self._lost = 0
+        self.startups = 0
+        self._light_only(0)
+
+    def _light_only(self, i: int) -> None:
+        self.leds.set([k == i for k in range(self.model.n)])
+
+    def _light_all(self) -> None:
+        self.leds.set([True] * self.model.n)
+
+    # --- one frame -----------------------------------------------------------------------
+    def update(self, frame: StereoFrame) -> GripperEstimate:
+        sm, R_BC = _stereo_model(frame)
+        hsv_l, hsv_r = to_hsv(frame.left), to_hsv(frame.right)
+        spots = measure_spots(hsv_l, hsv_r, sm, R_BC)
+        if self.phase == "startup":
+            return self._startup(frame, sm, R_BC, hsv_l, hsv_r, spots)
+        return self._track(frame, sm, R_BC, hsv_l, hsv_r, spots)
+
+    def _invalid(self, t: float, reason: str, spots: dict[str, SpotSeen]) -> GripperEstimate:
+        return GripperEstimate(
+            t, np.full(3, np.nan), np.array([1.0, 0, 0, 0]), 0.0, False, reason, spots=spots, phase=self.phase
+        )
+
+    def _startup(
+        self,
+        frame: StereoFrame,
+        sm: StereoModel,
+        R_BC: F64,
+        hsv_l: NDArray[np.uint8],
+        hsv_r: NDArray[np.uint8],
+        spots: dict[str, SpotSeen],
+    ) -> GripperEstimate:
+        i = self._flash
+        bl = find_blobs(hsv_l, LED_FILTER)
+        br = find_blobs(hsv_r, LED_FILTER)
+        if len(bl) == 1 and len(br) == 1:  # one lit LED: unambiguous
+            pm = measure_point(sm, R_BC, bl[0], br[0], self.noise.pixel)
+            if pm is not None and min(bl[0].area, br[0].area) >= self._min_area(
+                sm, float(np.linalg.norm(pm.p_B))
+            ):
+                self._flash_meas[i] = pm
+        self._flash += 1
+        n = self.model.n
+        if self._flash < n:
+            self._light_only(self._flash)
+            return self._invalid(frame.t, f"start-up: LED {i + 1} of {n} flashed", spots)
+        meas, self._flash_meas, self._flash = self._flash_meas, {}, 0
+        if len(meas) >= 3 and self._initialise(frame.t, meas):
+            self.phase = "track"
+            self._lost = 0
+            self._light_all()
+            return self._estimate(frame.t, len(meas), spots, "")
+        self.startups += 1
+        self._light_only(0)
+        fit = f", fit {self.init_rms * 1e3:.1f} mm" if len(meas) >= 3 else ""
+        return self._invalid(frame.t, f"start-up: {len(meas)} of {n} LEDs seen{fit}, flashing again", spots)
+
+    def _initialise(self, t: float, meas: dict[int, PointMeasurement]) -> bool:
+        """Translation at the first measured point, angles 0 (the seed), iterated update; other
+        start angles only if that does not fit."""
+        g = self.model.points(self.grip())
+        z = np.zeros((self.model.n, 3))
+        covs: list[F64 | None] = [None] * self.model.n
+        for i, pm in meas.items():
+            z[i] = pm.p_B
+            covs[i] = pm.cov_B
+        first = meas[min(meas)].p_B
+        starts = [np.zeros(3)] + [
+            np.array([a, b, c])
+            for a in (0.0, np.pi / 2, np.pi, -np.pi / 2)
+            for b in (0.0, np.pi / 4, -np.pi / 4)
+            for c in (0.0, np.pi / 2, np.pi, -np.pi / 2)
+        ]
+        best: tuple[float, F64, F64] | None = None
+        for ang in starts:
+            self.ekf.initialize(t, first)
+            self.ekf.x[3:6] = ang
+            res = self.ekf.update(g, z, covs, iterations=15)
+            rms = float(np.sqrt(np.nanmean(np.sum(res**2, axis=1))))
+            if best is None or rms < best[0]:
+                best = (rms, self.ekf.x.copy(), self.ekf.P.copy())
+            if rms < self.init_tol:
+                break
+        assert best is not None
+        rms, x, P = best
+        self.init_rms = rms
+        self.ekf.x, self.ekf.P = x, P
+        self.ekf.x[6:] = 0.0
+        self.ekf.t = t
+        return rms < self.init_tol
+
+    def _track(
+        self,
+        frame: StereoFrame,
+        sm: StereoModel,
+        R_BC: F64,
+        hsv_l: NDArray[np.uint8],
+        hsv_r: NDArray[np.uint8],
+        spots: dict[str, SpotSeen],
+    ) -> GripperEstimate:
+        ekf, mdl = self.ekf, self.model
+        ekf.predict(frame.t)
+        g = mdl.points(self.grip())
+        p_B, _ = ekf.measure(ekf.x[:6], g)
+        R = euler_R(*ekf.x[3:6])
+        n_B = mdl.normals @ R.T
+        view = -p_B / np.linalg.norm(p_B, axis=1, keepdims=True)  # towards the cameras' midpoint
+        facing = np.sum(n_B * view, axis=1) > -0.35  # LEDs stand proud of their faces
+        p_C = p_B @ R_BC  # R_BC^T p
+        uv_l, uv_r = project(sm, p_C)
+        min_area = np.array([self._min_area(sm, float(z)) for z in p_C[:, 2]])
+        left = self._associate(hsv_l, uv_l, facing, min_area)
+        right = self._associate(hsv_r, uv_r, facing, min_area)
+        z = np.zeros((mdl.n, 3))
+        covs: list[F64 | None] = [None] * mdl.n
+        for i in range(mdl.n):
+            bl, br = left.get(i), right.get(i)
+            if bl is None or br is None:
+                continue
+            pm = measure_point(sm, R_BC, bl, br, self.noise.pixel)
+            if pm is None:
+                continue
+            z[i], covs[i] = pm.p_B, pm.cov_B
+        k = sum(c is not None for c in covs)
+        if k >= 3:
+            x0, P0 = ekf.x.copy(), ekf.P.copy()
+            res = ekf.update(g, z, covs)
+            err = np.linalg.norm(res, axis=1)
+            if k > 3 and np.nanmax(err) > 0.015:  # a wrong match: drop the worst point, redo
+                covs[int(np.nanargmax(err))] = None
+                k -= 1
+                ekf.x, ekf.P = x0, P0
+                ekf.update(g, z, covs)
+            self._lost = 0
+            return self._estimate(frame.t, k, spots, "")
+        self._lost += 1
+        if self._lost >= self.lost_frames:
+            self.phase = "startup"
+            self.startups += 1
+            self._flash, self._flash_meas = 0, {}
+            self._light_only(0)
+            return self._invalid(frame.t, f"gripper lost ({k} LEDs matched): start-up again", spots)
+        return self._invalid(frame.t, f"only {k} LEDs matched", spots)
+
+    def _min_area(self, sm: StereoModel, depth: float) -> float:
+        """Smallest blob taken for a whole LED at ``depth``: :attr:`min_fill` of its disc."""
+        r = sm.f * self.model.led_radius / max(depth, 1e-3)
+        return self.min_fill * np.pi * r * r
+
+    def _associate(
+        self, hsv: NDArray[np.uint8], uv: F64, facing: NDArray[np.bool_], min_area: F64
+    ) -> dict[int, Blob]:
+        """Blobs in each facing LED's window, matched to the nearest projected LED, each blob
+        used once (ascending distance)."""
+        cands: list[tuple[float, int, Blob]] = []
+        for i in np.flatnonzero(facing):
+            u, v = uv[i]
+            for b in find_blobs(hsv, LED_FILTER, float(u), float(v), self.window):
+                dd = float(np.hypot(b.u - u, b.v - v))
+                if dd <= self.gate and b.area >= min_area[i]:
+                    cands.append((dd, int(i), b))
+        cands.sort(key=lambda c: c[0])
+        out: dict[int, Blob] = {}
+        used: set[tuple[float, float]] = set()
+        for _dd, j, b in cands:
+            key = (round(b.u, 3), round(b.v, 3))
+            if j in out or key in used:
+                continue
+            out[j] = b
+            used.add(key)
+        return out
+
+    def _estimate(self, t: float, k: int, spots: dict[str, SpotSeen], reason: str) -> GripperEstimate:
+        x = self.ekf.x
+        R = euler_R(*x[3:6])
+        return GripperEstimate(
+            t,
+            x[:3].copy(),
+            R_to_quat(R),
+            k / self.model.n,
+            True,
+            reason,
+            spots=spots,
+            leds_matched=k,
+            phase=self.phase,
+            rho=x[:6].copy(),
+        )
+
+
+__all__ = ["GripperEstimate", "GripperModel", "GripperTracker", "LedBank", "SpotSeen", "euler_from_R"]

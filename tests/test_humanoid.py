@@ -1,0 +1,155 @@
+"""The humanoid of seed 004 on the closed loop: model, registry, EKF on rendered images, the
+gripper PBVS and active vision, limits, mis-calibration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vergence.config import HumanoidSection, config_from_dict
+from vergence.control.active_vision import GazeGains, gaze_at
+from vergence.control.gripper_pbvs import joint_rates, orientation_error, position_error
+from vergence.errors import ConfigError
+from vergence.robots.limits import JointLimits
+from vergence.runner import ClosedLoop
+from vergence.spatial import make_T, rot_x, rot_z, rotation_angle
+from vergence.systems import SYSTEMS, robot_model
+from vergence.systems.humanoid import LAYOUT, ROBOT, Miscalibration, nominal_world, random_layout
+from vergence.vision.points import H_CB, StereoModel, project
+
+
+def _cfg(task: str, duration: float, **hum: object) -> object:
+    return config_from_dict(
+        {
+            "system": "humanoid",
+            "run": {"duration": duration, "frame_rate": 25.0},
+            "humanoid": {"task": task, **hum},
+        }
+    )
+
+
+def test_registered_with_puma_limits() -> None:
+    assert "humanoid" in SYSTEMS
+    assert robot_model("humanoid") is ROBOT
+    w = nominal_world(HumanoidSection())
+    lim = JointLimits.from_model(w.model, ROBOT)
+    assert LAYOUT.names == ("j1", "j2", "j3", "j4", "j5", "j6", "grip", "pan", "tilt")
+    # Puma 260 ranges (deg): j1 -180..110, j2 -75..240, j3 -235..60, j5 -30..200
+    np.testing.assert_allclose(np.rad2deg(lim.q_min[[0, 1, 2, 4]]), [-180, -75, -235, -30], atol=0.01)
+    np.testing.assert_allclose(np.rad2deg(lim.q_max[[0, 1, 2, 4]]), [110, 240, 60, 200], atol=0.01)
+    with pytest.raises(ConfigError):
+        config_from_dict({"system": "humanoid", "humanoid": {"task": "dance"}})
+
+
+def test_pbvs_errors_eq15_19_and_eq3_joint_rates() -> None:
+    T = make_T(rot_z(0.3), [0.1, 0.0, 0.5])
+    p = np.array([0.1, 0.02, 0.5])
+    np.testing.assert_allclose(position_error(T, p, np.zeros(3)), rot_z(0.3).T @ [0, 0.02, 0], atol=1e-12)
+    ds = orientation_error(T[:3, :3], T[:3, :3] @ rot_x(0.4))
+    np.testing.assert_allclose(ds, [0.4, 0, 0], atol=1e-12)  # γ u^G, in the gripper frame
+    w = nominal_world(HumanoidSection())
+    q = np.zeros(LAYOUT.n)
+    q[:6] = [0.9, -0.7, -1.4, 0.0, 0.8, 0.2]
+    w.set_q(q)
+    J = w.site_jacobian("gripper", w.dadr[LAYOUT.slice("arm")])
+    R = w.site_pose("gripper")[:3, :3]
+    tw = np.array([0.01, -0.02, 0.03, 0.1, 0.0, -0.2])
+    qd = joint_rates(tw, R, J, damping=1e-9)
+    np.testing.assert_allclose(np.concatenate([R.T @ J[:3] @ qd, R.T @ J[3:] @ qd]), tw, atol=1e-6)
+
+
+def test_active_vision_eq4_centres_the_point() -> None:
+    sm = StereoModel(0.1, 400.0, 159.5, 119.5)
+    p = np.array([0.15, 0.1, 0.6])
+    a = b = 0.0
+    for _ in range(200):
+        da, db = gaze_at(sm, GazeGains(3.0), a, b, p)
+        a, b = a + 0.04 * da, b + 0.04 * db
+    uv_l, uv_r = project(sm, (H_CB(a, b).T @ p)[None])
+    assert abs(0.5 * (uv_l[0, 0] + uv_r[0, 0]) - sm.cx) < 0.5
+    assert abs(uv_l[0, 1] - sm.cy) < 0.5
+
+
+def test_miscalibration_magnitudes_and_layouts() -> None:
+    hs = HumanoidSection(miscalibrated=True)
+    m = Miscalibration.draw(np.random.default_rng(0), hs)
+    assert np.linalg.norm(m.hand_eye_t) == pytest.approx(0.010)
+    assert np.rad2deg(np.linalg.norm(m.hand_eye_rotvec)) == pytest.approx(5.0)
+    assert abs(m.baseline_scale - 1) == pytest.approx(0.05) and abs(m.focal_scale - 1) == pytest.approx(0.05)
+    assert all(abs(s - 1) == pytest.approx(0.05) for s in m.link_scales)
+    lay = random_layout(np.random.default_rng(3))
+    pts = np.array(list(lay.values()))
+    assert min(np.linalg.norm(pts[i] - pts[j]) for i in range(3) for j in range(i)) >= 0.085
+
+
+def test_truth_differs_from_the_model_when_miscalibrated() -> None:
+    loop = ClosedLoop(_cfg("hold", 0.04, miscalibrated=True))
+    try:
+        sy = loop.system
+        true_T = sy.robot.pose("gripper")
+        model = sy.extra["nominal"]
+        assert np.linalg.norm(model.site_pose("gripper")[:3, 3] - true_T[:3, 3]) > 0.005
+        cams = [sy.robot.camera_pose(s)[:3, 3] for s in ("left", "right")]
+        assert abs(np.linalg.norm(cams[0] - cams[1]) - 0.1) == pytest.approx(0.005, abs=1e-9)
+    finally:
+        loop.close()
+
+
+def test_ekf_converges_on_rendered_images_and_commands_stay_in_limits(tmp_path) -> None:
+    """Start-up by flashing the LEDs, then the EKF on every frame: the gripper pose against
+    the truth while the head turns to it and holds it in view."""
+    from vergence.record import RunFile
+
+    loop = ClosedLoop(_cfg("hold", 2.4))
+    try:
+        res = loop.run(tmp_path / "hold.h5")
+    finally:
+        loop.close()
+    rf = RunFile(tmp_path / "hold.h5")
+    fr = rf.frame
+    ok = fr["valid"] > 0.5
+    assert ok.sum() >= 20, list(fr["reason"])
+    assert any(r.startswith("start-up") for r in fr["reason"])
+    err = np.linalg.norm(fr["est"][ok, :3] - fr["true"][ok, :3], axis=1)
+    assert np.sqrt(np.mean(err[-15:] ** 2)) < 0.002
+    from vergence.spatial import quat_to_R
+
+    ang = [
+        rotation_angle(quat_to_R(a[3:]), quat_to_R(b[3:]))
+        for a, b in zip(fr["est"][ok], fr["true"][ok], strict=True)
+    ]
+    assert np.sqrt(np.mean(np.square(ang[-15:]))) < 0.03
+    _within_limits(rf)
+    assert res.outcome["task"] == "hold"
+
+
+def _within_limits(rf: object) -> None:
+    from vergence.record import RunFile
+
+    assert isinstance(rf, RunFile)
+    w = nominal_world(HumanoidSection())
+    lim = JointLimits.from_model(w.model, ROBOT)
+    qd = rf.tick["qd_cmd"]
+    q = rf.tick["q"]
+    assert (np.abs(qd) <= lim.qd_max + 1e-12).all()
+    assert (q >= lim.q_min - 1e-3).all() and (q <= lim.q_max + 1e-3).all()
+
+
+def test_pbvs_with_active_vision_reaches_the_block(tmp_path) -> None:
+    """The stacking task's first moves: blocks measured, gripper found, the servo reaches the
+    pre-grasp above the blue block by the EKF loop (look-then-move: the blue spot is stored)."""
+    from vergence.record import RunFile
+
+    loop = ClosedLoop(_cfg("stack", 7.5, layout_seed=-1))
+    try:
+        res = loop.run(tmp_path / "stack.h5")
+    finally:
+        loop.close()
+    log = res.outcome["log"]
+    assert any("look -> find" in s for s in log) and any("find -> reach" in s for s in log)
+    assert any("reach -> descend" in s for s in log), log
+    rf = RunFile(tmp_path / "stack.h5")
+    _within_limits(rf)
+    # the head turned from the table to the gripper and followed it
+    head = rf.joint_columns("q", "head")
+    assert np.ptp(head[:, 1]) > 0.3

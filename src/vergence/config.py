@@ -78,7 +78,7 @@ class TargetSection(_M):
 
 
 class TrackerSection(_M):
-    kind: Literal["oracle", "rmga", "blobs"] = "oracle"
+    kind: Literal["oracle", "rmga", "blobs", "face"] = "oracle"
     oracle_pos_noise: float = Field(0.0, ge=0, le=0.1)
     oracle_ori_noise: float = Field(0.0, ge=0, le=0.5)
     latency_frames: int = Field(
@@ -176,6 +176,30 @@ class HumanoidSection(_M):
     max_rate: float = Field(0.8, gt=0, le=3.0, description="gripper rotation-rate cap (rad/s)")
 
 
+class PatientSection(_M):
+    """The patient robot (seed 003; ``system = "patient"``): where the trainee's face is and how
+    it moves, and the gaze controller's gains. Ignored by other systems."""
+
+    motion: Literal["static", "side_to_side", "rotating", "turning"] = Field(
+        "side_to_side", description="static; side_to_side (Sect. 6.2: ~0.5 m to the side and "
+        "back); rotating (Sect. 6.1: a circle in the plane facing the robot, period T); "
+        "turning (the face turns about its vertical axis: where the face model stops matching)")
+    distance: float = Field(0.9, gt=0.3, le=3.0, description="face centre ahead of the head (m)")
+    side_amplitude: float = Field(0.5, ge=0, le=1.0, description="side_to_side: distance (m)")
+    side_duration: float = Field(2.5, gt=0.2, le=60, description="side_to_side: s each way")
+    side_pause: float = Field(0.5, ge=0, le=60, description="side_to_side: s at the far end")
+    start: float = Field(1.0, ge=0, le=60, description="s at rest before the motion starts")
+    period: float = Field(30.0, gt=1.0, le=600, description="rotating: period T (s)")
+    radius: float = Field(0.15, ge=0, le=0.5, description="rotating: circle radius (m)")
+    turn_rate: float = Field(0.35, gt=0, le=3.0, description="turning: rad/s about the vertical")
+    turn_max: float = Field(1.4, gt=0, le=1.6, description="turning: largest angle (rad)")
+    kp_ori: float = Field(3.0, ge=0, le=50, description="gaze PBVS K_Po (eq. 11)")
+    kv_ori: float = Field(0.3, ge=0, le=50, description="gaze PBVS K_Vo (eq. 11)")
+    eye_step: float = Field(0.06, gt=0, le=0.5,
+                            description="camera command limit per 33 ms frame (rad)")
+    servo_omega: float = Field(40.0, gt=1, le=400, description="eq. 14 servo bandwidth (rad/s)")
+
+
 class RunConfig(_M):
     name: str = "run"
     system: str = Field("pa10", description="which robot + head + target set-up (vergence.systems)")
@@ -187,6 +211,9 @@ class RunConfig(_M):
     control: ControlSection = ControlSection()
     record: RecordSection = RecordSection()
     humanoid: HumanoidSection = HumanoidSection()
+    patient: PatientSection = Field(
+        default_factory=lambda: PatientSection(),
+        description="the patient robot's face motion and gains (system = 'patient' only)")
 
     @field_validator("system")
     @classmethod
@@ -234,6 +261,8 @@ def config_to_toml(cfg: RunConfig) -> str:
     for section, model in cfg.model_dump(mode="json").items():
         if not isinstance(model, dict):
             continue
+        if section == "patient" and cfg.system != "patient":
+            continue  # a system's own section only in its own runs' files
         out.append(f"\n[{section}]")
         for k, v in model.items():
             if v is None:

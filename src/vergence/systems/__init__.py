@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 SYSTEMS: dict[str, str] = {
     "pa10": "vergence.systems.pa10",
     "humanoid": "vergence.systems.humanoid",
+    "patient": "vergence.systems.patient",
 }
 DEFAULT_SYSTEM = "pa10"
 

@@ -50,6 +50,8 @@ F64 = NDArray[np.float64]
 NAME = "patient"
 BODY_SPEED_LIMITS = (1.0, 1.0, 1.0, 1.0)
 HEAD_SPEED_LIMITS = (3.0, 3.0, 3.0)
+WALL_DISTANCE = 2.0
+"""The wall behind the trainee, metres ahead of the robot's head."""
 HALF_BASELINE = 0.035
 """d_CR = d_CL = 35 mm (seed 003 eq. 16-17)."""
 
@@ -92,11 +94,14 @@ class FaceGeometry:
     """
 
     crop: tuple[int, int, int, int] = (140, 10, 310, 200)
-    face_px: tuple[float, float] = (225.0, 122.0)
+    face_px: tuple[float, float] = (218.0, 124.0)
     scale: float = 0.22 / 170.0
     bulge: float = 0.03
-    skin: tuple[float, float] = (0.058, 0.078)
-    """Half-width and half-height of the skin ellipse (the face model's surface S_in)."""
+    skin: tuple[float, float] = (40 * 0.22 / 170.0, 48 * 0.22 / 170.0)
+    """Half-width and half-height of the skin ellipse (the face model's surface S_in): with
+    ``face_px`` the ellipse (40 x 48 px half-axes at (218, 124) px) whose surface/stripe
+    contrast on the photo itself is largest (a grid search over centre and size, 0.33) --
+    the model fitted to this trainee's face once, as a user would measure theirs."""
 
     @property
     def cap_centre(self) -> tuple[float, float]:
@@ -174,11 +179,22 @@ def add_face_head(ms: mujoco.MjSpec, spec: SceneSpec) -> None:
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "face_photo"
     mat.rgba = [1.0, 1.0, 1.0, 1.0]
     mat.specular = 0.05
+    mat.emission = 0.3  # the photo's studio lighting, so the skin is not much darker than in it
     V, F, uv = _cap_mesh()
     mesh = ms.add_mesh(name="face_cap")
     mesh.uservert = V.ravel().tolist()
     mesh.userface = F.ravel().tolist()
     mesh.usertexcoord = uv.ravel().tolist()
+    # the room's wall behind the trainee (light, like the photo's studio background): a face
+    # model's stripe sees hair against it, not a black void that would make "the whole head
+    # against the dark" the brightest contrast in view
+    ms.worldbody.add_geom(
+        name="wall",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.01, 2.0, 1.2],
+        pos=[HEAD_POS0[0] + WALL_DISTANCE, 0.0, 1.3],
+        rgba=[0.74, 0.72, 0.69, 1.0],
+    )
     tgt = ms.worldbody.add_body(name=TARGET_BODY, mocap=True, pos=[1.2, 0.0, 1.5])
     tgt.add_geom(name="face", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="face_cap", material="face_mat")
     a, b = FACE.cap_axes

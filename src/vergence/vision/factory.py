@@ -42,4 +42,7 @@ def make_tracker(cfg: RunConfig) -> PoseTracker:
         from vergence.vision.blobs import BlobTriangulationTracker
 
         return BlobTriangulationTracker()
+    if tc.kind == "face":
+        raise ConfigError(f"tracker.kind = 'face' tracks a trainee's face (seed 003): use it with "
+                          f"system = 'patient', not {cfg.system!r}")
     raise ConfigError(f"tracker.kind {tc.kind!r} has no image-based tracker here")

@@ -1,0 +1,85 @@
+"""The face tracker: the RM-GA (:class:`~vergence.vision.rmga.RMGATracker`) on the face's
+brightness model (:class:`~vergence.vision.face.model.FaceBrightnessModel`), the same
+:class:`~vergence.vision.tracker.PoseTracker` with the same evidence-based validity
+(the model's evidence and never on the search window's edge) and the same reasons.
+
+Defaults (``face_config``): the GA searches the face's position t and its yaw (ε2 about the
+vertical axis of Σ_ref), roll and pitch held at 0; the window (x ±0.25 m, y ±0.20 m, z
+0.55-1.30 m, ε ±0.5 ≈ ±60°) starts around a face 0.9 m ahead and follows the face; no
+refinement and no proposals (the model has neither). ``min_refine_fitness`` (what counts as
+"matched" for the window and restarts) is set to the face's contrast scale, 0.1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+from vergence.config import RunConfig
+from vergence.errors import ConfigError
+from vergence.vision.face.model import FaceBrightnessModel, FaceShape
+from vergence.vision.ga.genome import DOF_NAMES
+from vergence.vision.rmga import RMGAConfig, RMGATracker
+
+FACE_UNKNOWN: tuple[str, ...] = ("x", "y", "z", "e2")
+FACE_RANGES: dict[str, tuple[float, float]] = {
+    "x": (-0.25, 0.25),
+    "y": (-0.20, 0.20),
+    "z": (0.55, 1.30),
+    "e1": (-0.5, 0.5),
+    "e2": (-0.5, 0.5),
+    "e3": (-0.5, 0.5),
+}
+FACE_FIXED: tuple[float, ...] = (0.0, 0.0, 0.9, 0.0, 0.0, 0.0)
+
+
+def face_config(model: FaceBrightnessModel | None = None, **kw: Any) -> RMGAConfig:
+    """RM-GA settings for the face (see the module docstring); ``kw`` overrides any."""
+    base: dict[str, Any] = {
+        "model": model or FaceBrightnessModel(),
+        "unknown": FACE_UNKNOWN,
+        "ranges": tuple(FACE_RANGES[n] for n in DOF_NAMES),
+        "fixed": FACE_FIXED,
+        "refine": False,
+        "propose": False,
+        "min_refine_fitness": 0.1,
+        "population": 60,
+        "generations_per_frame": 10,
+    }
+    base.update(kw)
+    return RMGAConfig(**base)
+
+
+class FaceTracker(RMGATracker):
+    """RM-GA face tracker (``name = "face"``)."""
+
+    name = "face"
+
+
+def face_tracker_from_config(cfg: RunConfig, shape: FaceShape | None = None) -> FaceTracker:
+    """The face tracker a run config's ``[tracker]`` asks for (``kind = "face"``):
+    ``population``, ``generations_per_frame``, ``time_budget_ms``, ``validity``, ``follow``,
+    ``ranges``; ``unknown`` when given (default: t and yaw)."""
+    tc = cfg.tracker
+    if shape is None:
+        from vergence.systems.patient import FACE
+
+        shape = FaceShape(*FACE.skin, surface_z=FACE.surface_z)
+    given = {str(k): v for k, v in tc.ranges.items()}
+    ranges = tuple(tuple(given.get(n, FACE_RANGES[n])) for n in DOF_NAMES)
+    unknown = tuple(tc.unknown) if "unknown" in tc.model_fields_set else FACE_UNKNOWN
+    try:
+        rc = face_config(
+            FaceBrightnessModel(shape),
+            unknown=unknown,
+            ranges=ranges,
+            population=tc.population,
+            generations_per_frame=tc.generations_per_frame,
+            time_budget_s=None if tc.time_budget_ms is None else tc.time_budget_ms / 1000.0,
+            validity=tc.validity,
+            follow=tc.follow,
+            seed=cfg.run.seed,
+        )
+    except ValueError as exc:
+        raise ConfigError(f"tracker: {exc}") from None
+    return FaceTracker(replace(rc))

@@ -56,6 +56,9 @@ def test_quick_reproduction_report_is_computed_from_run_files(tmp_path):
     assert all(isinstance(v, (int, float, str, bool)) or v is None for v in summary.values())
     assert summary[f"longitudinal.w{job.omega:.3f}.fixed.ga_err_rms_mm"] == e["estimate_rms"] * 1e3
     assert "lateral.eye_vergence.kept_up_to_rad_s" in summary
+    for key in ("patient.side_to_side.gaze_error_rms_mm", "patient.side_to_side.gaze_error_peak_mm",
+                "patient.rotating.T30.fitness_mean", "patient.rotating.T40.fitness_mean"):
+        assert isinstance(summary[key], float)
     # the full-search table has six of our rows with fitness values in [0, 1]
     ours = [ln for ln in md.splitlines() if re.match(r"\| \([A-F]\) ", ln)]
     assert len(ours) == 6

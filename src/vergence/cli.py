@@ -78,7 +78,8 @@ def _execute(cfg: RunConfig, outdir: Path, figures: bool = True, taps: Sequence[
     tb.add_row("frames / valid", f"{len(valid)} / {int(valid.sum())}")
     if valid.any():
         tb.add_row("estimate error RMS (valid frames)", f"{np.sqrt(np.mean(err[valid] ** 2)) * 1000:.1f} mm")
-    tb.add_row("final hand error vs desired relation", f"{e_p * 1000:.1f} mm, {np.degrees(e_a):.2f} deg")
+    if cfg.system != "patient":  # the patient's body servos a gaze, not a relation (below)
+        tb.add_row("final hand error vs desired relation", f"{e_p * 1000:.1f} mm, {np.degrees(e_a):.2f} deg")
     tb.add_row("final marker offset from image centre",
                f"L {np.linalg.norm(off_l):.1f} px, R {np.linalg.norm(off_r):.1f} px")
     tb.add_row("marker in both views", f"{100 * rf.tick['in_view'].mean():.1f} % of the time")
@@ -124,31 +125,56 @@ DEMO: dict[str, Any] = {
     "target": {"trajectory": "longitudinal", "omega": 0.628, "amplitude": 0.150},
     "robot": {"head": "eye_vergence"},
 }
+PATIENT_DEMO: dict[str, Any] = {
+    "name": "demo-patient",
+    "system": "patient",
+    "run": {"duration": 7.5, "seed": 5},
+    "scene": {"width": 320, "height": 240},
+    "patient": {"motion": "side_to_side"},
+}
 
 
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="parent folder of the demo's output folder")] = Path("runs"),
-    duration: Annotated[float, typer.Option(help="simulated seconds")] = 10.0,
-    tracker: Annotated[str, typer.Option(help="rmga | blobs | oracle")] = "rmga",
+    duration: Annotated[float | None, typer.Option(
+        help="simulated seconds (default 10 for pa10, 7.5 for patient)")] = None,
+    tracker: Annotated[str | None, typer.Option(
+        help="rmga | blobs | oracle (pa10; default rmga), face | oracle (patient; default face)")] = None,
     all_frames: Annotated[bool, typer.Option(
         "--all-frames", help="keep every stereo frame in run.h5 (for vergence export)")] = False,
     rerun: RerunOpt = False,
     rerun_save: RerunSaveOpt = None,
     mujoco_viewer: MujocoViewerOpt = False,
+    system: Annotated[str, typer.Option(
+        help="pa10: longitudinal eye-vergence run (seed 001); patient: side-to-side person "
+        "(seed 003 Sect. 6.2)")] = "pa10",
 ) -> None:
-    """A short longitudinal eye-vergence run (seed 001 Sect. 4) with figures, in a fresh folder."""
+    """A short closed-loop run with figures, in a fresh folder: the PA-10 following a marker
+    in depth (seed 001 Sect. 4), or the patient robot gazing at a person moving side to side
+    (``--system patient``, seed 003 Sect. 6.2; default 7.5 s)."""
     from vergence.viz import live_taps
 
-    data: dict[str, object] = dict(DEMO)
-    data["run"] = {**DEMO["run"], "duration": duration}
-    data["tracker"] = {"kind": tracker}
+    patient = system == "patient"
+    base = PATIENT_DEMO if patient else DEMO
+    data: dict[str, object] = dict(base)
+    data["run"] = {**base["run"], "duration": duration if duration is not None else
+                   (7.5 if patient else 10.0)}
+    data["tracker"] = {"kind": tracker or ("face" if patient else "rmga")}
+    if system not in ("pa10", "patient"):
+        data["system"] = system  # the config names the known systems in its error
     if all_frames:
         data["record"] = {"all_frames": True}
     try:
         cfg = config_from_dict(data, "demo")
         taps = live_taps("demo", rerun, rerun_save, mujoco_viewer)
-        _execute(cfg, _fresh_dir(out, "demo"), taps=taps)
+        outdir = _fresh_dir(out, "demo")
+        _execute(cfg, outdir, figures=not patient, taps=taps)
+        if patient:
+            from vergence.analysis.patient_report import demo_figures
+
+            for line in demo_figures(outdir / "run.h5", outdir):
+                console.print(line, markup=False, highlight=False)
     except VergenceError as exc:
         console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None

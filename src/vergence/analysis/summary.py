@@ -19,8 +19,9 @@ from pathlib import Path
 from vergence.errors import VergenceError
 
 #: dotted, lower-case key: ``study.part.figure`` (digits and '.' inside a part, e.g. w0.628,
-#: are allowed; parts are separated by '.').
-KEY = re.compile(r"^[a-z][a-z0-9_]*(\.[a-z0-9_]+)+$")
+#: are allowed; parts are separated by '.'). A part after the first may hold a capital where
+#: a paper's symbol is one (``patient.rotating.T30.fitness_mean``: seed 003's period T).
+KEY = re.compile(r"^[a-z][a-z0-9_]*(\.[a-zA-Z0-9_]+)+$")
 
 Value = float | int | bool | str | None
 

@@ -29,6 +29,7 @@ STUDIES = {
     "fullsearch": "RM-GA vs full search of the fitness (seed 000 Sect. 4-5, Tables 1-2)",
     "lateral": "Lateral frequency response and trackability, pose given (seed 002 Sect. V)",
     "lateral_rmga": "Lateral frequency response with the RM-GA in the loop (not in the seeds)",
+    "patient": "Patient robot gazing at a face: rotating face and side-to-side person (seed 003 Sect. 6)",
 }
 
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
@@ -157,4 +158,8 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
                     ),
                 )
             )
+    # -- seed 003: the patient robot, face tracker in the loop ------------------------------
+    from vergence.experiments.patient import patient_jobs
+
+    jobs += [Job("patient", key, c) for key, c in patient_jobs(quick)]
     return [j for j in jobs if only is None or j.study == only]

@@ -36,18 +36,21 @@ def scene() -> tuple[StereoFrame, np.ndarray, PoseTracker]:
 
 
 def _reference_f(model: FaceBrightnessModel, frame: StereoFrame, pose: np.ndarray) -> float:
-    """Eq. 18 (means) with plain NumPy/SciPy, for poses whose points are all inside."""
+    """Eq. 18 with plain NumPy/SciPy for poses whose points are all inside: per image the mean
+    brightness of S_in minus the weighted mean of S_out (stripe and eyes), halved over both."""
     T = np.eye(4)
     T[:3, :3] = quat_to_R(pose[3:])
     T[:3, 3] = pose[:3]
+    dark, w = model.shape.dark()
+    assert w.sum() == pytest.approx(1.0)
     f = 0.0
     for img, k in ((frame.left, 0), (frame.right, 1)):
         p = luma(img)
-        means = []
-        for pts in (model.shape.surface(), model.shape.stripe_points_m()):
+        vals = []
+        for pts in (model.shape.surface(), dark):
             uv = frame.rig.project(transform_points(T, pts))[k]
-            means.append(map_coordinates(p, [uv[:, 1], uv[:, 0]], order=1).mean())
-        f += means[0] - means[1]
+            vals.append(map_coordinates(p, [uv[:, 1], uv[:, 0]], order=1))
+        f += vals[0].mean() - (w * vals[1]).sum()
     return max(0.0, f / 2)
 
 
@@ -62,12 +65,12 @@ def test_kernel_is_eq_18(scene) -> None:
     model.evaluate(ctx, poses, out)
     ref = [_reference_f(model, fr, p) for p in poses]
     assert out == pytest.approx(ref, abs=2e-4)
-    # the true pose is a strong match; 5 cm sideways is none
+    # the true pose is a strong match; 5 cm sideways (half a face) a weak one
     f = np.empty(2)
     off = truth.copy()
     off[0] += 0.05
     model.evaluate(ctx, np.stack([truth, off]), f)
-    assert f[0] > 0.25 and f[1] < 0.05
+    assert f[0] > 0.3 and f[1] < 0.4 * f[0]
 
 
 def test_tracker_locks_on_the_face(scene) -> None:

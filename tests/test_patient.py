@@ -65,9 +65,10 @@ def test_face_is_rendered_in_both_cameras() -> None:
             uv = cam.project(pts)
             assert cam.in_image(uv).all()
             u, v = np.mean(uv, axis=0).astype(int)
-            skin = img[v - 3 : v + 4, u - 3 : u + 4].mean()
-            assert skin > 80.0  # the photo's skin, not the black background
-            assert img[5:20, 5:20].mean() < 10.0
+            skin = img[v - 3 : v + 4, u - 3 : u + 4].reshape(-1, 3).mean(axis=0)
+            wall = img[5:20, 5:20].reshape(-1, 3).mean(axis=0)
+            assert skin.mean() > 80.0 and skin[0] - skin[2] > 20.0  # the photo's skin: warm
+            assert abs(wall[0] - wall[2]) < 12.0 and wall.mean() > 120.0  # the grey wall
     finally:
         sy.close()
 

@@ -33,8 +33,11 @@ def _floats(text: str | None, n: int, what: str) -> list[float] | None:
 
 def track(
     left: Annotated[str, typer.Argument(help="left images: folder, glob (quoted) or video file")],
-    right: Annotated[str, typer.Argument(help="right images: folder, glob (quoted) or video file")],
-    rig: Annotated[Path, typer.Option(help="rig file (JSON, see docs/offline_tracking.md)")],
+    right: Annotated[str | None, typer.Argument(
+        help="right images: folder, glob (quoted) or video file (not with --model face: one "
+             "camera)")] = None,
+    rig: Annotated[Path | None, typer.Option(
+        help="rig file (JSON, see docs/offline_tracking.md); the marker needs one")] = None,
     out: Annotated[Path, typer.Option(help="output poses, .csv or .json")] = Path("poses.csv"),
     tracker: Annotated[str, typer.Option(help="rmga | blobs")] = "rmga",
     unknown: Annotated[str | None, typer.Option(
@@ -59,9 +62,27 @@ def track(
                                         "extra, a display)")] = False,
     rerun_save: Annotated[Path | None, typer.Option(
         "--rerun-save", help="write the live view to a Rerun recording FILE.rrd")] = None,
+    model: Annotated[str, typer.Option(
+        help="marker: the 3-ball marker in a stereo sequence (rig file); face: a face in a "
+             "monocular video or image sequence (seed 003's brightness model, see "
+             "docs/patient.md)")] = "marker",
+    hfov: Annotated[float, typer.Option(
+        help="--model face: the camera's horizontal field of view, degrees")] = 60.0,
 ) -> None:
-    """Track the marker through a recorded stereo sequence with a rig file."""
+    """Track the marker through a recorded stereo sequence with a rig file, or a face through
+    a monocular video (``--model face``)."""
     from vergence.vision.offline import track_sequence, write_rows
+
+    if model == "face":
+        _track_face(left, right, out, hfov, fps, population, generations, seed)
+        return
+    if model != "marker":
+        console.print(f"[red]error:[/red] --model must be marker or face, got {model!r}")
+        raise typer.Exit(2)
+    if right is None or rig is None:
+        console.print("[red]error:[/red] the marker is tracked in stereo: give LEFT RIGHT and "
+                      "--rig (or --model face for a face in one camera's video)")
+        raise typer.Exit(2)
 
     view = None
     try:
@@ -112,6 +133,49 @@ def track(
     console.print(f"[green]poses:[/green] {path}")
     if rerun_save is not None:
         console.print(f"[green]Rerun recording:[/green] {rerun_save} (open with: rerun {rerun_save})")
+
+
+def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float | None,
+                population: int, generations: int, seed: int) -> None:
+    """``vergence track VIDEO --model face``: :mod:`vergence.vision.face.video`."""
+    from vergence.vision.face.video import track_face_frames
+    from vergence.vision.offline import _Source, write_rows
+
+    try:
+        if right is not None:
+            raise ConfigError("--model face tracks one camera's video: give one source, not two")
+        if not 5.0 < hfov < 170.0:
+            raise ConfigError(f"--hfov must be between 5 and 170 degrees, got {hfov}")
+        src = _Source(left, "video")
+        with Progress(TextColumn("[bold]tracking the face"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), console=console) as prog:
+            task = prog.add_task("track", total=src.count())
+
+            def frames():  # type: ignore[no-untyped-def]
+                for k, (_, img) in enumerate(src):
+                    prog.update(task, completed=k + 1)
+                    yield img
+
+            rows = track_face_frames(frames(), hfov, fps or 30.0, population=population,
+                                     generations=generations, seed=seed)
+        path = write_rows(rows, out)
+    except VergenceError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    valid = [r for r in rows if r["valid"]]
+    tb = Table(title="vergence track --model face (one camera)")
+    tb.add_column("quantity")
+    tb.add_column("value", justify="right")
+    tb.add_row("frames", str(len(rows)))
+    tb.add_row("face found (valid)", f"{len(valid)} ({100 * len(valid) / len(rows):.0f} %)")
+    if valid:
+        tb.add_row("mean fitness (valid)", f"{sum(r['fitness'] for r in valid) / len(valid):.3f}")
+        tb.add_row("mean face width", f"{sum(r['width_px'] for r in valid) / len(valid):.0f} px")
+    tb.add_row("ms per frame (median)", f"{sorted(r['ms'] for r in rows)[len(rows) // 2]:.1f}")
+    console.print(tb)
+    console.print("depth z is from the face's size against the model's (one camera: no "
+                  "disparity); u, v and width_px are measured", highlight=False)
+    console.print(f"[green]poses:[/green] {path}")
 
 
 def export(

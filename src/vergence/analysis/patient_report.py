@@ -216,13 +216,12 @@ def camera_figure(rf: RunFile, path: Path, which: str = "last") -> Path | None:
     import numpy as np
 
     from vergence.spatial import inv_T, quat_to_R, transform_points
-    from vergence.systems.patient import FACE
-    from vergence.vision.face.model import FaceShape
+    from vergence.systems.patient import face_shape
 
     names = [f"{which}_left", f"{which}_right"]
     if not all(n in rf.images for n in names):
         return None
-    shape = FaceShape(*FACE.skin, surface_z=FACE.surface_z)
+    shape = face_shape()
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
     for a, n in zip(ax, names, strict=True):
         img, at = rf.images[n], rf.image_attrs[n]

@@ -43,6 +43,7 @@ from vergence.sim.world import SimWorld
 from vergence.spatial import make_T, rot_y
 from vergence.systems.base import System, configured_tracker
 from vergence.vision.camera import CameraIntrinsics
+from vergence.vision.face.model import FaceShape
 from vergence.vision.tracker import PoseTracker
 
 F64 = NDArray[np.float64]
@@ -102,6 +103,18 @@ class FaceGeometry:
     ``face_px`` the ellipse (40 x 48 px half-axes at (218, 124) px) whose surface/stripe
     contrast on the photo itself is largest (a grid search over centre and size, 0.33) --
     the model fitted to this trainee's face once, as a user would measure theirs."""
+    eyes_px: tuple[tuple[float, float], ...] = ((204.0, 101.0), (247.0, 103.0))
+    """The eyes' centres in the photo (OpenCV's bundled eye cascade on the photo, refined on
+    its darkest pixels): the face model's dark features, radius ``eye_radius_px``."""
+    eye_radius_px: float = 5.0
+
+    def features(self) -> tuple[tuple[float, float, float], ...]:
+        """The eyes as discs (x, y, radius) in Σ_M."""
+        s = self.scale
+        return tuple(
+            ((u - self.face_px[0]) * s, (v - self.face_px[1]) * s, self.eye_radius_px * s)
+            for u, v in self.eyes_px
+        )
 
     @property
     def cap_centre(self) -> tuple[float, float]:
@@ -214,6 +227,11 @@ def add_face_head(ms: mujoco.MjSpec, spec: SceneSpec) -> None:
         quat=[0.7071068, 0.7071068, 0, 0],
         rgba=[0.55, 0.45, 0.40, 1.0],
     )
+
+
+def face_shape() -> FaceShape:
+    """The face tracker's model of this face: the skin ellipse on the cap, its stripe, the eyes."""
+    return FaceShape(*FACE.skin, surface_z=FACE.surface_z, features=FACE.features())
 
 
 def face_points(n: int = 12) -> F64:

@@ -18,6 +18,8 @@ count for neither side). A face brighter than its surroundings (skin against hai
 darker background: the paper's "facial ratings and the surrounding luminance value change")
 gives F ≈ 0.2-0.5; elsewhere F ≈ 0.
 
+``propose`` offers the GA's best at other depths along its line of sight (see there).
+
 The stripe leaves out the 90° arc under the chin: the neck below it is skin as well, which
 would count against a correct pose.
 
@@ -76,7 +78,8 @@ def rpy_of(quat: F64) -> F64:
 @dataclass(frozen=True)
 class FaceShape:
     """The face model's geometry in Σ_M (metres): skin ellipse half-axes, the cap's bulge
-    (``surface_z``: depth of the head's surface at x, y; None = flat), the stripe's rings."""
+    (``surface_z``: depth of the head's surface at x, y; None = flat), the stripe's rings, and
+    optional dark ``features`` (discs ``(x, y, radius)``: the eyes) that belong to S_out."""
 
     half_width: float = 0.058
     half_height: float = 0.078
@@ -86,6 +89,9 @@ class FaceShape:
     stripe_points: int = 24
     chin_gap_deg: float = 90.0
     surface_z: Callable[[F64, F64], F64] | None = None
+    features: tuple[tuple[float, float, float], ...] = ()
+    feature_weight: float = 0.5
+    """Share of S_out's mean that the features carry (the stripe carries the rest)."""
 
     def _z(self, x: F64, y: F64) -> F64:
         if self.surface_z is None:
@@ -93,16 +99,18 @@ class FaceShape:
         return np.asarray(self.surface_z(x, y), dtype=np.float64)
 
     def surface(self) -> F64:
-        """S_in: (n, 3) points on the skin."""
+        """S_in: (n, 3) points on the skin (none on or next to a feature)."""
         pts: list[F64] = []
         for r, n in zip(self.rings, self.ring_points, strict=True):
             a = 2 * np.pi * (np.arange(n) + 0.5 * (len(pts) % 2)) / n
             pts.append(np.column_stack([r * self.half_width * np.cos(a), r * self.half_height * np.sin(a)]))
         xy = np.vstack(pts)
+        for fx, fy, fr in self.features:
+            xy = xy[np.hypot(xy[:, 0] - fx, xy[:, 1] - fy) > 1.6 * fr]
         return np.column_stack([xy, self._z(xy[:, 0], xy[:, 1])])
 
     def stripe_points_m(self) -> F64:
-        """S_out: (m, 3) points of the stripe around the face (no points under the chin)."""
+        """The stripe around the face (no points under the chin): (m, 3)."""
         gap = np.radians(self.chin_gap_deg) / 2
         out: list[F64] = []
         for s in self.stripe:
@@ -112,16 +120,69 @@ class FaceShape:
         xy = np.vstack(out)
         return np.column_stack([xy, self._z(xy[:, 0], xy[:, 1])])
 
+    def feature_points(self) -> F64:
+        """Points of the dark features (each disc's centre and six at 0.6 of its radius)."""
+        if not self.features:
+            return np.empty((0, 3))
+        a = 2 * np.pi * np.arange(6) / 6
+        xy = np.vstack(
+            [
+                np.vstack([[fx, fy], np.column_stack([fx + 0.6 * fr * np.cos(a), fy + 0.6 * fr * np.sin(a)])])
+                for fx, fy, fr in self.features
+            ]
+        )
+        return np.column_stack([xy, self._z(xy[:, 0], xy[:, 1])])
+
+    def dark(self) -> tuple[F64, F64]:
+        """S_out: the stripe and the features, (m, 3) points and (m,) weights summing to 1."""
+        st, ft = self.stripe_points_m(), self.feature_points()
+        if not len(ft):
+            return st, np.full(len(st), 1.0 / len(st))
+        w = np.concatenate(
+            [
+                np.full(len(st), (1.0 - self.feature_weight) / len(st)),
+                np.full(len(ft), self.feature_weight / len(ft)),
+            ]
+        )
+        return np.vstack([st, ft]), w
+
 
 @dataclass(frozen=True)
 class FaceContext:
     """One frame for the face kernel: luma planes (2, H, W) float32 0..1 (left, right), the
-    cameras, and the model's points."""
+    cameras, and the model's points (S_in; S_out with its weights)."""
 
     luma: F32
     cams: CameraArrays
     inner: F64
     outer: F64
+    outer_w: F64
+
+
+def _band(x: F32, lo0: float, lo1: float, hi1: float, hi0: float) -> F32:
+    """1 on [lo1, hi1], falling linearly to 0 at lo0 and hi0."""
+    up = (x - lo0) / (lo1 - lo0)
+    down = (hi0 - x) / (hi0 - hi1)
+    return np.clip(np.minimum(up, down), 0.0, 1.0).astype(np.float32)
+
+
+#: Skin chroma band in YCrCb (8-bit): Cr 144-172 and Cb 90-116 count fully, fading to 0 by
+#: Cr 137/180 and Cb 82/124. Chosen on the astronaut photo (skin Cr ≈ 149, Cb ≈ 110; blond
+#: hair 140/107; the studio wall 135/122; the flag and the white shuttle Cb ≥ 120; the orange
+#: suit Cr ≈ 191) and close to the classic skin ranges (Chai & Ngan 1999: Cr 133-173,
+#: Cb 77-127).
+SKIN_CR = (137.0, 144.0, 172.0, 180.0)
+SKIN_CB = (82.0, 90.0, 116.0, 124.0)
+
+
+def skin_luma(img: NDArray[np.uint8]) -> F32:
+    """Brightness of skin-coloured pixels, 0..1: luma times a skin-chroma weight (1 in the
+    skin band of :data:`SKIN_CR`/:data:`SKIN_CB`, 0 well outside); pixels of other colours
+    read dark. A brightness-only plane lets a white stripe between dark ones (a flag), a
+    white object against a dark one, pass for a face."""
+    ycc = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2YCrCb).astype(np.float32)
+    w = _band(ycc[..., 1], *SKIN_CR) * _band(ycc[..., 2], *SKIN_CB)
+    return np.asarray(ycc[..., 0] * w * np.float32(1.0 / 255.0), dtype=np.float32)
 
 
 def luma(img: NDArray[np.uint8]) -> F32:
@@ -131,31 +192,33 @@ def luma(img: NDArray[np.uint8]) -> F32:
 
 
 @njit(cache=True, fastmath=True)
-def _mean_at(
+def _sum_at(
     luma: F32,
-    cams_rot: F64,
-    cams_t: F64,
+    rot: F64,
+    t: F64,
     k: F64,
     d: F64,
     hd: NDArray[np.bool_],
     c: int,
     rt: tuple[float, ...],
     pts: F64,
-) -> tuple[float, int]:  # pragma: no cover
+    w: F64,
+) -> tuple[float, float]:  # pragma: no cover
+    """(Σ w p over the points seen in image c, Σ w over them)."""
     s = 0.0
-    n = 0
+    seen = 0.0
     img = luma[c]
     for j in range(pts.shape[0]):
         x, y, z = apply_rt(rt, pts[j, 0], pts[j, 1], pts[j, 2])
-        xc, yc, zc = to_camera(cams_rot, cams_t, c, x, y, z)
+        xc, yc, zc = to_camera(rot, t, c, x, y, z)
         if zc <= 1e-3:
             continue
         u, v = to_pixel(k, d, hd, c, xc / zc, yc / zc)
         inside, val = bilinear(img, u, v)
         if inside:
-            s += val
-            n += 1
-    return s, n
+            s += w[j] * val
+            seen += w[j]
+    return s, seen
 
 
 @njit(cache=True, fastmath=True)
@@ -168,28 +231,30 @@ def face_kernel(
     d: F64,
     hd: NDArray[np.bool_],
     inner: F64,
+    w_in: F64,
     outer: F64,
+    w_out: F64,
     out: F64,
     detail: F64,
 ) -> None:  # pragma: no cover
-    """Eq. 18 for every pose; ``detail`` (N, 2, 4): per image mean_in, mean_out, share of
-    S_in inside the image, share of S_out inside."""
-    n_in = inner.shape[0]
-    n_out = outer.shape[0]
+    """Eq. 18 for every pose: per image the weighted means of S_in and S_out over the points
+    seen (S_in's weights 1/n each, S_out's summing to 1), their difference scaled by the
+    shares of each seen — a face half out of view scores about half, and a pose cannot gain
+    by pushing the stripe out of the image; ``detail`` (N, 2, 4): per image the two means
+    and the two seen shares."""
     for i in range(poses.shape[0]):
         rt = pose_rt(poses, i)
         f = 0.0
         for c in range(2):
-            s_in, c_in = _mean_at(luma, rot, t, k, d, hd, c, rt, inner)
-            s_out, c_out = _mean_at(luma, rot, t, k, d, hd, c, rt, outer)
-            m_in = s_in / c_in if c_in > 0 else 0.0
-            m_out = s_out / c_out if c_out > 0 else 0.0
-            if c_in > 0 and c_out > 0:
-                f += m_in - m_out
+            s_in, v_in = _sum_at(luma, rot, t, k, d, hd, c, rt, inner, w_in)
+            s_out, v_out = _sum_at(luma, rot, t, k, d, hd, c, rt, outer, w_out)
+            m_in = s_in / v_in if v_in > 0 else 0.0
+            m_out = s_out / v_out if v_out > 0 else 0.0
+            f += (m_in - m_out) * v_in * v_out
             detail[i, c, 0] = m_in
             detail[i, c, 1] = m_out
-            detail[i, c, 2] = c_in / n_in
-            detail[i, c, 3] = c_out / n_out
+            detail[i, c, 2] = v_in
+            detail[i, c, 3] = v_out
         out[i] = max(0.0, 0.5 * f)
 
 
@@ -203,26 +268,54 @@ class FaceBrightnessModel:
     """Smallest F_c (mean_in − mean_out) in each image for a valid pose."""
     min_in_view: float = 0.75
     min_surface: float = 0.2
+    plane: str = "luma"
+    """The brightness p of eq. 18: ``"luma"`` (plain brightness, the paper's; default: the
+    patient scene) or ``"skin"`` (:func:`skin_luma`: the face video, whose clutter plain
+    brightness mistakes for faces)."""
+
+    def __post_init__(self) -> None:
+        if self.plane not in ("skin", "luma"):
+            raise ValueError(f"plane must be 'skin' or 'luma', got {self.plane!r}")
 
     @property
     def name(self) -> str:
         return "face-brightness"
 
+    def brightness(self, img: NDArray[np.uint8]) -> F32:
+        return skin_luma(img) if self.plane == "skin" else luma(img)
+
     def prepare(self, frame: StereoFrame) -> FaceContext:
         frame.validate()
-        planes = np.ascontiguousarray(np.stack([luma(frame.left), luma(frame.right)]))
+        planes = np.ascontiguousarray(np.stack([self.brightness(frame.left), self.brightness(frame.right)]))
+        dark, w = self.shape.dark()
         return FaceContext(
             planes,
             CameraArrays.from_rig(frame.rig),
             np.ascontiguousarray(self.shape.surface()),
-            np.ascontiguousarray(self.shape.stripe_points_m()),
+            np.ascontiguousarray(dark),
+            np.ascontiguousarray(w),
         )
 
     def _run(self, ctx: FaceContext, poses: F64, out: F64) -> F64:
         P = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, poses.shape[-1]))
         detail = np.empty((P.shape[0], 2, 4))
         c = ctx.cams
-        face_kernel(P, ctx.luma, c.rot, c.t, c.k, c.dist, c.has_dist, ctx.inner, ctx.outer, out, detail)
+        w_in = np.full(len(ctx.inner), 1.0 / len(ctx.inner))
+        face_kernel(
+            P,
+            ctx.luma,
+            c.rot,
+            c.t,
+            c.k,
+            c.dist,
+            c.has_dist,
+            ctx.inner,
+            w_in,
+            ctx.outer,
+            ctx.outer_w,
+            out,
+            detail,
+        )
         return detail
 
     def evaluate(self, ctx: FaceContext, poses: F64, out: F64) -> None:
@@ -247,7 +340,25 @@ class FaceBrightnessModel:
         return Evidence(not problems, "; ".join(problems), det)
 
     def propose(self, ctx: FaceContext, pose: F64) -> F64:
-        return np.empty((0, 7))
+        """The best pose at other depths along its line of sight (0.55-1.8 times: a larger or
+        smaller face at the same image position), each shifted on a 7 x 7 grid of up to 0.6
+        of the face's half-width sideways and up/down, with its orientation and upright
+        (roll 0 in Σ_ref): (1078, 7) poses. The GA, whose genes are
+        x, y, z, seldom changes the depth without moving the face in the image, so it sticks
+        at a face of the wrong size (measured on the astronaut video: a 72 px face taken for
+        35 or 102 px from some random starts); evaluating them costs about a millisecond."""
+        P = np.asarray(pose, dtype=np.float64).reshape(7)
+        h = self.shape.half_width
+        k = np.array([0.55, 0.65, 0.75, 0.85, 0.93, 1.0, 1.07, 1.18, 1.3, 1.5, 1.8])
+        g = np.array([-0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6]) * h
+        K, DX, DY, Q = np.meshgrid(k, g, g, [0, 1], indexing="ij")
+        K, DX, DY, Q = K.ravel(), DX.ravel(), DY.ravel(), Q.ravel()
+        out = np.tile(P, (K.size, 1))
+        out[:, :3] = P[:3] * K[:, None]
+        out[:, 0] += DX * K
+        out[:, 1] += DY * K
+        out[Q == 1, 3:] = (1.0, 0.0, 0.0, 0.0)  # the same, upright (the roll let go)
+        return out
 
     def refine(self, ctx: FaceContext, values: F64, to_poses: Callable[[F64], F64]) -> Refined | None:
         """No refinement: the brightness contrast has no sub-pixel edge objective here."""

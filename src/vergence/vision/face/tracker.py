@@ -6,7 +6,8 @@ brightness model (:class:`~vergence.vision.face.model.FaceBrightnessModel`), the
 Defaults (``face_config``): the GA searches the face's position t and its yaw (ε2 about the
 vertical axis of Σ_ref), roll and pitch held at 0; the window (x ±0.25 m, y ±0.20 m, z
 0.55-1.30 m, ε ±0.5 ≈ ±60°) starts around a face 0.9 m ahead and follows the face; no
-refinement and no proposals (the model has neither). ``min_refine_fitness`` (what counts as
+refinement (the model has none); the model's proposals (the best at other depths) are tried
+every frame. ``min_refine_fitness`` (what counts as
 "matched" for the window and restarts) is set to the face's contrast scale, 0.1.
 """
 
@@ -15,12 +16,16 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from vergence.config import RunConfig
 from vergence.errors import ConfigError
 from vergence.vision.face.model import FaceBrightnessModel, FaceShape
 from vergence.vision.ga.genome import DOF_NAMES
 from vergence.vision.rmga import RMGAConfig, RMGATracker
 
+F64 = NDArray[np.float64]
 FACE_UNKNOWN: tuple[str, ...] = ("x", "y", "z", "e2")
 FACE_RANGES: dict[str, tuple[float, float]] = {
     "x": (-0.25, 0.25),
@@ -41,7 +46,7 @@ def face_config(model: FaceBrightnessModel | None = None, **kw: Any) -> RMGAConf
         "ranges": tuple(FACE_RANGES[n] for n in DOF_NAMES),
         "fixed": FACE_FIXED,
         "refine": False,
-        "propose": False,
+        "propose": True,
         "min_refine_fitness": 0.1,
         "population": 60,
         "generations_per_frame": 10,
@@ -51,9 +56,23 @@ def face_config(model: FaceBrightnessModel | None = None, **kw: Any) -> RMGAConf
 
 
 class FaceTracker(RMGATracker):
-    """RM-GA face tracker (``name = "face"``)."""
+    """RM-GA face tracker (``name = "face"``): the RM-GA with the face model, whose proposals
+    (the best at other depths, :meth:`FaceBrightnessModel.propose`) are tried whatever part
+    of the orientation is searched (the marker's, turns about its balls, need all three ε)."""
 
     name = "face"
+
+    def _propose(self, ctx: Any, pose: F64, fit: float) -> tuple[F64, float] | None:
+        cfg = self.config
+        if not (cfg.propose and cfg.propose_below > fit >= cfg.min_refine_fitness):
+            return None
+        cand = np.ascontiguousarray(self.model.propose(ctx, pose))
+        if not cand.shape[0]:
+            return None
+        fc = np.empty(cand.shape[0])
+        self.model.evaluate(ctx, cand, fc)
+        k = int(np.argmax(fc))
+        return (cand[k], float(fc[k])) if fc[k] > fit + 0.005 else None
 
 
 def face_tracker_from_config(cfg: RunConfig, shape: FaceShape | None = None) -> FaceTracker:
@@ -62,9 +81,9 @@ def face_tracker_from_config(cfg: RunConfig, shape: FaceShape | None = None) -> 
     ``ranges``; ``unknown`` when given (default: t and yaw)."""
     tc = cfg.tracker
     if shape is None:
-        from vergence.systems.patient import FACE
+        from vergence.systems.patient import face_shape
 
-        shape = FaceShape(*FACE.skin, surface_z=FACE.surface_z)
+        shape = face_shape()
     given = {str(k): v for k, v in tc.ranges.items()}
     ranges = tuple(tuple(given.get(n, FACE_RANGES[n])) for n in DOF_NAMES)
     unknown = tuple(tc.unknown) if "unknown" in tc.model_fields_set else FACE_UNKNOWN

@@ -1,0 +1,167 @@
+"""The face tracker on a recorded monocular video (``vergence track VIDEO --model face``).
+
+A monocular video is one camera; the search model (eq. 18) is evaluated on it as both "left"
+and "right" images of a rig whose two cameras coincide (F_L = F_R, so F is the one image's
+contrast). What that can and cannot give:
+
+* **can**: where the face is in the image (its centre in pixels, to a few pixels), its
+  direction from the camera, its apparent size and its roll; everything a gazing robot with
+  one eye needs;
+* **cannot**: a measured depth. Without a second view there is no disparity; z comes only
+  from the face's apparent size against the model's metric size (the skin ellipse of
+  :class:`~vergence.vision.face.model.FaceShape`, about 104 x 124 mm), so a face 10 % larger
+  than the model reads 10 % nearer, and x, y (metres) scale with it. Yaw and pitch are as
+  weak as in stereo (a brightness ellipse turned 20° looks almost the same).
+
+The camera is a pinhole of the given horizontal field of view centred on the image (no lens
+model: give a calibrated rig file to the stereo ``vergence track`` for that).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vergence.errors import ConfigError
+from vergence.vision.camera import CameraIntrinsics, StereoRig
+from vergence.vision.face.model import FaceBrightnessModel, FaceShape, rpy_of
+from vergence.vision.face.tracker import FaceTracker, face_config
+from vergence.vision.frame import StereoFrame
+from vergence.vision.ga.genome import DOF_NAMES
+
+U8 = NDArray[np.uint8]
+F64 = NDArray[np.float64]
+VIDEO_COLUMNS = (
+    "index",
+    "t",
+    "u",
+    "v",
+    "width_px",
+    "x",
+    "y",
+    "z",
+    "roll",
+    "pitch",
+    "yaw",
+    "fitness",
+    "valid",
+    "reason",
+    "ms",
+)
+
+
+def mono_rig(width: int, height: int, hfov_deg: float) -> StereoRig:
+    """One pinhole camera as a rig whose two cameras coincide (reference = the camera)."""
+    cam = CameraIntrinsics.from_fov(width, height, hfov_deg)
+    return StereoRig(left=cam, right=cam, T_ref_left=np.eye(4), T_ref_right=np.eye(4))
+
+
+def default_shape() -> FaceShape:
+    """The face model of the patient scene (fitted to the astronaut photo's face)."""
+    from vergence.systems.patient import face_shape
+
+    return face_shape()
+
+
+def video_tracker(
+    width: int,
+    hfov_deg: float,
+    *,
+    depth: tuple[float, float] = (0.4, 1.6),
+    population: int = 60,
+    generations: int = 15,
+    seed: int = 0,
+    shape: FaceShape | None = None,
+) -> FaceTracker:
+    """A face tracker for one camera: the window spans the field of view at mid depth and the
+    given depth range, and follows the face."""
+    z_mid = 0.5 * (depth[0] + depth[1])
+    half = z_mid * math.tan(math.radians(hfov_deg) / 2)
+    ranges = {
+        "x": (-half, half),
+        "y": (-0.75 * half, 0.75 * half),
+        "z": depth,
+        "e1": (-0.5, 0.5),
+        "e2": (-0.5, 0.5),
+        "e3": (-0.5, 0.5),
+    }
+    if not 0 < depth[0] < depth[1]:
+        raise ConfigError(f"depth range must be 0 < near < far, got {depth}")
+    cfg = face_config(
+        FaceBrightnessModel(shape or default_shape(), plane="skin"),
+        unknown=("x", "y", "z", "e3"),
+        ranges=tuple(ranges[n] for n in DOF_NAMES),
+        fixed=(0.0, 0.0, z_mid, 0.0, 0.0, 0.0),
+        population=population,
+        generations_per_frame=generations,
+        seed=seed,
+    )
+    return FaceTracker(cfg)
+
+
+def track_face_frames(
+    frames: Iterable[U8],
+    hfov_deg: float,
+    fps: float = 30.0,
+    *,
+    tracker: FaceTracker | None = None,
+    on_frame: Callable[[StereoFrame, Any], None] | None = None,
+    **kw: Any,
+) -> list[dict[str, Any]]:
+    """Track the face through RGB frames (H, W, 3 uint8, one camera); one row per frame
+    (:data:`VIDEO_COLUMNS`): image centre ``u, v`` and width ``width_px`` of the face model
+    at the estimate, the pose (x, y, z in the camera frame, m; roll, pitch, yaw, rad), fitness,
+    validity and its reason, and the tracker's ms for the frame. The GA searches the position
+    and the roll (about the viewing axis); yaw and pitch are held at 0 (a monocular view
+    tells them apart even less than a stereo one)."""
+    rows: list[dict[str, Any]] = []
+    rig: StereoRig | None = None
+    trk = tracker
+    for k, img in enumerate(frames):
+        if rig is None:
+            rig = mono_rig(img.shape[1], img.shape[0], hfov_deg)
+            if trk is None:
+                trk = video_tracker(img.shape[1], hfov_deg, **kw)
+        assert trk is not None
+        fr = StereoFrame(k / fps, img, img, rig, index=k)
+        t0 = time.perf_counter()
+        est = trk.update(fr)
+        ms = (time.perf_counter() - t0) * 1e3
+        if on_frame is not None:
+            on_frame(fr, est)
+        p = est.position
+        cam = rig.left
+        ok = bool(np.isfinite(p).all() and p[2] > 0)
+        u = cam.fx * p[0] / p[2] + cam.cx if ok else math.nan
+        v = cam.fy * p[1] / p[2] + cam.cy if ok else math.nan
+        model = trk.model
+        half_w = model.shape.half_width if isinstance(model, FaceBrightnessModel) else math.nan
+        width = 2 * half_w * cam.fx / p[2] if ok else math.nan
+        r, pi, y = rpy_of(est.quat) if ok else (math.nan,) * 3
+        rows.append(
+            {
+                "index": k,
+                "t": fr.t,
+                "u": float(u),
+                "v": float(v),
+                "width_px": float(width),
+                "x": float(p[0]),
+                "y": float(p[1]),
+                "z": float(p[2]),
+                "roll": float(r),
+                "pitch": float(pi),
+                "yaw": float(y),
+                "fitness": float(est.fitness),
+                "valid": bool(est.valid),
+                "reason": est.reason,
+                "ms": ms,
+            }
+        )
+    if not rows:
+        raise ConfigError("the video holds no frames")
+    return rows

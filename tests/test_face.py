@@ -121,3 +121,15 @@ def test_side_to_side_closed_loop_with_the_face_tracker(tmp_path) -> None:
     fit = rf.frame["fitness"][rf.frame["t"] > 0.2]
     assert fit.min() > 0.1 and rf.frame["valid"][rf.frame["t"] > 0.2].all()
     assert all(int(np.sum(res.clamps[k])) == 0 for k in ("speed", "position", "torque"))
+
+
+def test_first_frame_lock_does_not_depend_on_the_seed(scene) -> None:
+    """The best of several random starts on the first frame: no wrong-but-valid lock (half
+    the face, or the face at the wrong depth) from any of these seeds (two of them lock
+    wrongly from a single start)."""
+    fr, truth, tracker = scene
+    for seed in (3, 6, 8, 9):
+        tracker.reset(seed)
+        for _ in range(3):
+            est = tracker.update(fr)
+        assert est.valid and np.linalg.norm(est.position - truth[:3]) < 0.02, seed

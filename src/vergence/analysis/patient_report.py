@@ -13,7 +13,14 @@ import matplotlib.pyplot as plt
 
 from vergence.analysis.summary import Summary
 from vergence.experiments.execute import job_path
-from vergence.experiments.patient import LOCK_S, MATCH_MM, GazeSeries, gaze_series, stops_matching
+from vergence.experiments.patient import (
+    LOCK_S,
+    MATCH_MM,
+    GazeSeries,
+    gaze_series,
+    stops_matching,
+    valid_but_off,
+)
 from vergence.experiments.studies import STUDIES, Job
 from vergence.record import RunFile
 
@@ -187,6 +194,8 @@ def patient_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
         start = float(p.get("start", 1.0))
         angle, reached = stops_matching(rf, start, float(p["turn_rate"]), float(p["turn_max"]))
         summary.put("patient.turning.stops_matching_deg", angle)
+        n_off, n_after = valid_but_off(rf, start)
+        summary.put("patient.turning.valid_but_off_frames", n_off)
         summary.put("patient.turning.max_angle_deg", reached)
         figure_turn(rf, start, float(p["turn_rate"]), float(p["turn_max"]), out / "patient_turn.png")
         lines += [
@@ -202,7 +211,10 @@ def patient_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
             )
             + " Beyond it the frontal ellipse no longer fits a face seen that obliquely (the "
             "search window's yaw edge is ±60°; a wider window lets the GA settle on an "
-            "edge-on ellipse at 90°).",
+            "edge-on ellipse at 90°). Not all of what follows is flagged: "
+            f"{n_off} of the {n_after} frames of the turn were judged valid while more than "
+            f"{MATCH_MM:.0f} mm off (the model matched the side of the head); the evidence "
+            "(contrast in each image) does not tell a face seen at 70° from its cheek and hair.",
             "",
             "![patient_turn](patient_turn.png)",
         ]

@@ -146,3 +146,13 @@ def stops_matching(
     bad = (fr["t"] > start) & ((fr["valid"] < 0.5) | ~(err <= MATCH_MM))
     idx = np.flatnonzero(bad)
     return (float(ang[idx[0]]) if idx.size else None), float(ang.max())
+
+
+def valid_but_off(rf: RunFile, start: float) -> tuple[int, int]:
+    """(frames after ``start`` whose estimate is valid yet more than :data:`MATCH_MM` from the
+    true face centre, frames after ``start``): a wrong lock the evidence let through."""
+    fr = rf.frame
+    err = np.linalg.norm(fr["est"][:, :3] - fr["true"][:, :3], axis=1) * 1e3
+    after = fr["t"] > start
+    bad = after & (fr["valid"] > 0.5) & (err > MATCH_MM)
+    return int(bad.sum()), int(after.sum())

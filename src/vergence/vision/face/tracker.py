@@ -61,6 +61,40 @@ class FaceTracker(RMGATracker):
     of the orientation is searched (the marker's, turns about its balls, need all three ε)."""
 
     name = "face"
+    lock_frames: int = 3
+    """Frames after a (re)start of the population that get ``lock_boost`` times the generations:
+    a face in a wide window is a small target for a random population, and a first lock on
+    half the face (one cheek and the hair, 80 mm off) is valid by the evidence and sticks."""
+    lock_boost: int = 4
+    starts: int = 4
+    """Independent random populations tried on the first frame after a (re)start; the fittest
+    result is kept. A single one ends on a wrong but valid lock (half the face, or the face at
+    the wrong depth: F 0.24-0.30 against 0.37) from about 2 in 10 random starts on the patient
+    scene's first frame; the true face is the highest peak, so the best of four rarely misses."""
+
+    def _boosted(self, ctx: Any) -> int:
+        n = super().evolve(ctx)
+        if self._since_start < self.lock_frames:
+            for _ in range(self.lock_boost - 1):
+                n += super().evolve(ctx)
+        return n
+
+    def evolve(self, ctx: Any) -> int:
+        if self._since_start > 0 or self.starts <= 1:
+            return self._boosted(ctx)
+        n = 0
+        best: tuple[float, F64] | None = None
+        for i in range(self.starts):
+            if i:
+                self.ga.restart()
+            n += self._boosted(ctx)
+            f, v = self.ga.best_fitness, self.ga.best_values().copy()
+            if best is None or f > best[0]:
+                best = (f, v)
+        assert best is not None
+        if best[0] > self.ga.best_fitness:
+            self.ga.inject(best[1], best[0])
+        return n
 
     def _propose(self, ctx: Any, pose: F64, fit: float) -> tuple[F64, float] | None:
         cfg = self.config

@@ -86,6 +86,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--plane", default="skin", help="skin | skin_surface | luma (the model's brightness)")
     a = ap.parse_args()
     frames, centre, scale, roll = make_video(a.frames, a.seed)
     with tempfile.TemporaryDirectory() as d:
@@ -96,7 +97,7 @@ def main() -> None:
         vw.release()
         video = [img for _, img in _Source(path, "video")]  # what vergence track reads
     assert len(video) == len(frames), (len(video), len(frames))
-    rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed)
+    rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane)
     det, haar_ms = haar(video)
     off0, w0 = reference_offset()
     ga_ms = float(np.median([r["ms"] for r in rows]))

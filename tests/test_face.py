@@ -133,3 +133,20 @@ def test_first_frame_lock_does_not_depend_on_the_seed(scene) -> None:
         for _ in range(3):
             est = tracker.update(fr)
         assert est.valid and np.linalg.norm(est.position - truth[:3]) < 0.02, seed
+
+
+def test_planes_skin_gates_brightness(scene) -> None:
+    """'skin' reads the skin-coloured brightness: the grey wall reads dark, the face bright."""
+    fr, truth, tracker = scene
+    from vergence.vision.face.model import skin_luma
+
+    p = skin_luma(fr.left)
+    assert p[5:20, 5:20].mean() < 0.05 < 0.4 < luma(fr.left)[5:20, 5:20].mean()
+    model = FaceBrightnessModel(tracker.model.shape, plane="skin_surface")
+    ctx = model.prepare(fr)
+    assert ctx.luma_out is not None and ctx.luma_out.shape == ctx.luma.shape
+    f = np.empty(1)
+    model.evaluate(ctx, truth[None], f)
+    assert f[0] > 0.2
+    with pytest.raises(ValueError, match="plane"):
+        FaceBrightnessModel(plane="hue")

@@ -157,6 +157,8 @@ class FaceContext:
     inner: F64
     outer: F64
     outer_w: F64
+    luma_out: F32 | None = None
+    """The plane S_out reads (None: ``luma``, the same as S_in)."""
 
 
 def _band(x: F32, lo0: float, lo1: float, hi1: float, hi0: float) -> F32:
@@ -191,7 +193,7 @@ def luma(img: NDArray[np.uint8]) -> F32:
     return np.asarray(g, dtype=np.float32) * np.float32(1.0 / 255.0)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def _sum_at(
     luma: F32,
     rot: F64,
@@ -221,10 +223,11 @@ def _sum_at(
     return s, seen
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def face_kernel(
     poses: F64,
     luma: F32,
+    luma_out: F32,
     rot: F64,
     t: F64,
     k: F64,
@@ -247,7 +250,7 @@ def face_kernel(
         f = 0.0
         for c in range(2):
             s_in, v_in = _sum_at(luma, rot, t, k, d, hd, c, rt, inner, w_in)
-            s_out, v_out = _sum_at(luma, rot, t, k, d, hd, c, rt, outer, w_out)
+            s_out, v_out = _sum_at(luma_out, rot, t, k, d, hd, c, rt, outer, w_out)
             m_in = s_in / v_in if v_in > 0 else 0.0
             m_out = s_out / v_out if v_out > 0 else 0.0
             f += (m_in - m_out) * v_in * v_out
@@ -270,23 +273,29 @@ class FaceBrightnessModel:
     min_surface: float = 0.2
     plane: str = "luma"
     """The brightness p of eq. 18: ``"luma"`` (plain brightness, the paper's; default: the
-    patient scene) or ``"skin"`` (:func:`skin_luma`: the face video, whose clutter plain
-    brightness mistakes for faces)."""
+    patient scene), ``"skin"`` (:func:`skin_luma` for both areas) or ``"skin_surface"``
+    (S_in reads :func:`skin_luma`, S_out plain luma: the surface must be lit skin, the stripe
+    and eyes dark in plain brightness; the face video, whose clutter plain brightness mistakes
+    for faces)."""
 
     def __post_init__(self) -> None:
-        if self.plane not in ("skin", "luma"):
-            raise ValueError(f"plane must be 'skin' or 'luma', got {self.plane!r}")
+        if self.plane not in ("skin", "luma", "skin_surface"):
+            raise ValueError(f"plane must be 'skin', 'luma' or 'skin_surface', got {self.plane!r}")
 
     @property
     def name(self) -> str:
         return "face-brightness"
 
     def brightness(self, img: NDArray[np.uint8]) -> F32:
-        return skin_luma(img) if self.plane == "skin" else luma(img)
+        """The plane S_in reads."""
+        return luma(img) if self.plane == "luma" else skin_luma(img)
 
     def prepare(self, frame: StereoFrame) -> FaceContext:
         frame.validate()
         planes = np.ascontiguousarray(np.stack([self.brightness(frame.left), self.brightness(frame.right)]))
+        out_planes = None
+        if self.plane == "skin_surface":
+            out_planes = np.ascontiguousarray(np.stack([luma(frame.left), luma(frame.right)]))
         dark, w = self.shape.dark()
         return FaceContext(
             planes,
@@ -294,6 +303,7 @@ class FaceBrightnessModel:
             np.ascontiguousarray(self.shape.surface()),
             np.ascontiguousarray(dark),
             np.ascontiguousarray(w),
+            out_planes,
         )
 
     def _run(self, ctx: FaceContext, poses: F64, out: F64) -> F64:
@@ -304,6 +314,7 @@ class FaceBrightnessModel:
         face_kernel(
             P,
             ctx.luma,
+            ctx.luma if ctx.luma_out is None else ctx.luma_out,
             c.rot,
             c.t,
             c.k,

@@ -77,6 +77,7 @@ def video_tracker(
     generations: int = 15,
     seed: int = 0,
     shape: FaceShape | None = None,
+    plane: str = "skin",
 ) -> FaceTracker:
     """A face tracker for one camera: the window spans the field of view at mid depth and the
     given depth range, and follows the face."""
@@ -93,7 +94,7 @@ def video_tracker(
     if not 0 < depth[0] < depth[1]:
         raise ConfigError(f"depth range must be 0 < near < far, got {depth}")
     cfg = face_config(
-        FaceBrightnessModel(shape or default_shape(), plane="skin"),
+        FaceBrightnessModel(shape or default_shape(), plane=plane),
         unknown=("x", "y", "z", "e3"),
         ranges=tuple(ranges[n] for n in DOF_NAMES),
         fixed=(0.0, 0.0, z_mid, 0.0, 0.0, 0.0),

@@ -145,12 +145,14 @@ def _without_timestamp(md: str) -> list[str]:
 def test_ray_reproduction_gives_the_local_run_files_and_tables(ray_head, tmp_path):
     address, env = ray_head
     local, remote = tmp_path / "local", tmp_path / "ray"
-    res = CliRunner().invoke(app, ["reproduce", "--quick", "--runs", str(local / "runs"),
+    # the PA-10 studies: Ray only carries jobs, whichever system they run
+    only = "longitudinal,fullsearch,lateral,lateral_rmga"
+    res = CliRunner().invoke(app, ["reproduce", "--quick", "--only", only, "--runs", str(local / "runs"),
                                    "--report", str(local / "report"), "--workers", "2"])
     assert res.exit_code == 0, res.output
     # the driver in its own process, as a user runs it; it works from another folder, so the
     # run files can only reach tmp_path/ray through the driver
-    cmd = [sys.executable, "-m", "vergence.cli", "reproduce", "--quick", "--address", address,
+    cmd = [sys.executable, "-m", "vergence.cli", "reproduce", "--quick", "--only", only, "--address", address,
            "--runs", str(remote / "runs"), "--report", str(remote / "report")]
     p = subprocess.run(cmd, env=env, cwd=tempfile.gettempdir(), capture_output=True, text=True,
                        timeout=300)

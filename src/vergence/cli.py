@@ -254,7 +254,8 @@ def doctor() -> None:
 def reproduce(
     quick: Annotated[bool, typer.Option(help="reduced set (fewer ω, shorter), ~1 min")] = False,
     only: Annotated[
-        str | None, typer.Option(help="one study: longitudinal | fullsearch | lateral | lateral_rmga")
+        str | None, typer.Option(help="only these studies, comma-separated (e.g. lateral,patient; an "
+                                   "unknown name lists them all)")
     ] = None,
     force: Annotated[bool, typer.Option(help="rerun finished runs, do not reuse them")] = False,
     workers: Annotated[int | None, typer.Option(help="local processes (default: cores)")] = None,

@@ -70,11 +70,13 @@ def _periods(omega: float, n: float, minimum: float) -> float:
 
 
 def plan(quick: bool = False, only: str | None = None) -> list[Job]:
-    """All jobs of all studies (or of ``only``)."""
-    if only is not None and only not in STUDIES:
-        from vergence.errors import ConfigError
+    """All jobs of all studies (or of ``only``: one study, or several separated by commas)."""
+    chosen = None if only is None else [o.strip() for o in only.split(",")]
+    for o in chosen or ():
+        if o not in STUDIES:
+            from vergence.errors import ConfigError
 
-        raise ConfigError(f"unknown study {only!r}; choose one of {', '.join(STUDIES)}")
+            raise ConfigError(f"unknown study {o!r}; choose one of {', '.join(STUDIES)}")
     jobs: list[Job] = []
     rec = {"record": {"every": 10, "save_frames": True}}
     # -- seed 001: longitudinal, RM-GA, both heads ----------------------------------------
@@ -162,4 +164,4 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
     from vergence.experiments.patient import patient_jobs
 
     jobs += [Job("patient", key, c) for key, c in patient_jobs(quick)]
-    return [j for j in jobs if only is None or j.study == only]
+    return [j for j in jobs if chosen is None or j.study in chosen]

@@ -149,6 +149,13 @@ def main() -> None:
         f"({off0[0]:+.1f}, {off0[1]:+.1f}) px of a {w0:.0f} px box: {100 * conv.mean():.1f} % "
         f"(target >= 90 %)"
     )
+    # size: the GA's face width over the detector's, against the same ratio on the reference
+    ga_w = np.array([r["width_px"] for r in rows])
+    both = idx[ga_found[idx]]
+    ratio = (ga_w[both] / hw[both]) / (2 * MODEL_HALF_W_PX / w0)
+    print(f"size agreement (GA width / Haar width, 1 = as on the reference photo): median "
+          f"{np.median(ratio):.2f}, within ±10 % in {100 * np.mean(np.abs(ratio - 1) <= 0.1):.1f} % "
+          f"of the frames both found")
     found_where_haar = ga_found[idx].mean()
     print(f"GA finds the face in {100 * found_where_haar:.1f} % of the Haar frames")
 

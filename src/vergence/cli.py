@@ -12,8 +12,9 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from vergence.cli_util import fail
 from vergence.config import RunConfig, config_from_dict, load_config
-from vergence.errors import VergenceError
+from vergence.errors import ConfigError, VergenceError
 
 if TYPE_CHECKING:
     from vergence.taps import LoopTap
@@ -24,6 +25,9 @@ console = Console()
 
 
 def _fresh_dir(base: Path, name: str) -> Path:
+    if base.exists() and not base.is_dir():
+        raise ConfigError(f"--out {base} is not a folder (a file of that name exists); give "
+                          "the folder the run's output folder is made in")
     stamp = time.strftime("%Y%m%d-%H%M%S")
     d = base / f"{name}-{stamp}"
     i = 1
@@ -106,17 +110,18 @@ def run(
     mujoco_viewer: MujocoViewerOpt = False,
 ) -> None:
     """Run one closed-loop experiment from a TOML config."""
+    from vergence.runner import preflight
     from vergence.viz import live_taps
 
     try:
         cfg = load_config(config)
+        preflight(cfg)
         taps = live_taps(cfg.name, rerun, rerun_save, mujoco_viewer)
         if (rerun or rerun_save) and not cfg.run.render:  # the live view shows the images
             cfg = cfg.model_copy(update={"run": cfg.run.model_copy(update={"render": True})})
         _execute(cfg, _fresh_dir(out, cfg.name), figures, taps)
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
 
 
 DEMO: dict[str, Any] = {
@@ -153,6 +158,7 @@ def demo(
     """A short closed-loop run with figures, in a fresh folder: the PA-10 following a marker
     in depth (seed 001 Sect. 4), or the patient robot gazing at a person moving side to side
     (``--system patient``, seed 003 Sect. 6.2; default 7.5 s)."""
+    from vergence.runner import preflight
     from vergence.viz import live_taps
 
     patient = system == "patient"
@@ -167,6 +173,7 @@ def demo(
         data["record"] = {"all_frames": True}
     try:
         cfg = config_from_dict(data, "demo")
+        preflight(cfg)
         taps = live_taps("demo", rerun, rerun_save, mujoco_viewer)
         outdir = _fresh_dir(out, "demo")
         _execute(cfg, outdir, figures=not patient, taps=taps)
@@ -175,9 +182,8 @@ def demo(
 
             for line in demo_figures(outdir / "run.h5", outdir):
                 console.print(line, markup=False, highlight=False)
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
 
 
 @app.command()
@@ -275,6 +281,8 @@ def reproduce(
     from vergence.experiments.studies import plan
 
     try:
+        if workers is not None and workers < 1:
+            raise ConfigError(f"--workers must be >= 1 (local processes), got {workers}")
         jobs = plan(quick, only)
         if list_jobs:
             for j in jobs:
@@ -304,9 +312,8 @@ def reproduce(
             "command": cmd, "mode": "quick" if quick else "full", "wall": f"{wall:.0f} s",
             "cores": str(workers or os.cpu_count())})
         console.print(f"[green]report:[/green] {p}")
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
 
 
 from vergence.cli_track import register as _register_track  # noqa: E402, I001

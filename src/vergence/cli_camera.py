@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from vergence.cli_util import fail
 from vergence.errors import ConfigError, VergenceError
 
 if TYPE_CHECKING:
@@ -46,9 +47,8 @@ def calibrate(
         rig_path = write_rig(cal.rig, out)
         fig_path = calibration_figure(
             cal, figure if figure is not None else out.with_name(out.stem + "_calibration.png"))
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
     tb = Table(title=f"cameras ({len(cal.views)} pairs used)")
     for c in ("camera", "fx px", "fy px", "cx px", "cy px", "k1", "k2", "RMS px (alone)"):
         tb.add_column(c, justify="right")
@@ -152,9 +152,8 @@ def capture(
                                 tolerance=tolerance, max_pairs=frames, duration=duration,
                                 on_pair=on_pair, image_ext="." + image_format.lower().lstrip("."))
         pose_path = write_rows(live.rows, poses or out / "poses.csv") if live and live.rows else None
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
     finally:
         if view is not None:
             view.close()

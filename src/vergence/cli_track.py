@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from vergence.cli_util import fail
 from vergence.errors import ConfigError, VergenceError
 
 console = Console()
@@ -28,7 +29,36 @@ def _floats(text: str | None, n: int, what: str) -> list[float] | None:
         raise ConfigError(f"{what} must be {n} comma-separated numbers, got {text!r}") from None
     if len(v) != n:
         raise ConfigError(f"{what} must be {n} comma-separated numbers, got {text!r}")
+    if not all(math.isfinite(x) for x in v):
+        raise ConfigError(f"{what} must be finite numbers, got {text!r}")
     return v
+
+
+def _check_options(out: Path, tracker: str, unknown: list[str] | None, generations: int,
+                   population: int, window: list[float] | None,
+                   orientation: list[float] | None) -> None:
+    """Everything ``vergence track`` can check before it reads a frame (a bad option found
+    after tracking a long sequence would waste the whole run)."""
+    from vergence.vision.ga.genome import DOF_NAMES
+
+    if out.suffix.lower() not in (".csv", ".json") or out.is_dir():
+        raise ConfigError(f"--out {out}: use a .csv or .json file name, e.g. --out poses.csv")
+    if tracker not in ("rmga", "blobs"):
+        raise ConfigError(f"--tracker must be rmga or blobs, got {tracker!r}")
+    if unknown is not None:
+        bad = [u for u in unknown if u not in DOF_NAMES]
+        if bad or not unknown or len(set(unknown)) != len(unknown):
+            raise ConfigError(f"--unknown must be distinct names from {','.join(DOF_NAMES)}, "
+                              f"got {','.join(unknown) or 'nothing'}")
+    if generations < 1:
+        raise ConfigError(f"--generations must be >= 1, got {generations}")
+    if population < 4:
+        raise ConfigError(f"--population must be >= 4, got {population}")
+    if window is not None and min(window) <= 0:
+        raise ConfigError(f"--window must be > 0 (half-width in m), got {window}")
+    if orientation is not None and math.sqrt(sum(x * x for x in orientation)) < 1e-9:
+        raise ConfigError("--orientation must be a quaternion qw,qx,qy,qz, not zero (e.g. "
+                          "1,0,0,0 for the rig's own axes)")
 
 
 def track(
@@ -95,22 +125,33 @@ def track(
         if window is not None:
             win = _floats(window, 1, "--window") if "," not in window else _floats(window, 3,
                                                                                    "--window")
-        with Progress(TextColumn("[bold]tracking"), BarColumn(), MofNCompleteColumn(),
-                      TimeElapsedColumn(), console=console) as prog:
-            task = prog.add_task("track", total=None)
+        ctr = _floats(center, 3, "--center")
+        ori = _floats(orientation, 4, "--orientation")
+        _check_options(out, tracker, unk, generations, population, win, ori)
+        # the bar appears with the first tracked frame: a bad rig file or source is reported
+        # alone, before any output
+        prog = Progress(TextColumn("[bold]tracking"), BarColumn(), MofNCompleteColumn(),
+                        TimeElapsedColumn(), console=console)
+        task = prog.add_task("track", total=None)
+
+        def progress(done: int, total: int | None) -> None:
+            if done == 1:
+                prog.start()
+            prog.update(task, completed=done, total=total)
+
+        try:
             rows = track_sequence(
                 left, right, rig, tracker_kind=tracker, unknown=unk, generations=generations,
-                seed=seed, fps=fps, population=population, center=_floats(center, 3, "--center"),
-                window=win, orientation=_floats(orientation, 4, "--orientation"),
-                progress=lambda done, total: prog.update(task, completed=done, total=total),
-                pure_ga=pure_ga,
+                seed=seed, fps=fps, population=population, center=ctr,
+                window=win, orientation=ori, progress=progress, pure_ga=pure_ga,
                 on_frame=None if view is None else
                 (lambda fr, est: view.sequence_frame(fr.index, fr, est)),
             )
+        finally:
+            prog.stop()
         path = write_rows(rows, out)
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
     finally:
         if view is not None:
             view.close()
@@ -182,15 +223,15 @@ def export(
     run_file: Annotated[Path, typer.Argument(help="run file (.h5) made with record.all_frames")],
     outdir: Annotated[Path, typer.Argument(help="output folder")],
     images: Annotated[bool, typer.Option(help="also write left/ and right/ PNG images")] = False,
+    force: Annotated[bool, typer.Option(help="write into an existing, non-empty folder")] = False,
 ) -> None:
     """Export a run for offline tracking: rig.json, truth.csv (ground truth), images."""
     from vergence.vision.offline import export_run
 
     try:
-        paths = export_run(run_file, outdir, images=images)
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+        paths = export_run(run_file, outdir, images=images, overwrite=force)
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
     for k, p in paths.items():
         console.print(f"{k:>6}: {p}")
 

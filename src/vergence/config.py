@@ -6,17 +6,20 @@ names each field, what is wrong, and the file.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from vergence.errors import ConfigError
 
 
 class _M(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # every float, also inside lists and tuples, must be finite: a NaN or inf in a config is
+    # reported here, not met as a NaN pose in the middle of a run
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class RunSection(_M):
@@ -28,6 +31,16 @@ class RunSection(_M):
     pipeline: bool = Field(
         True, description="track frame k on a second thread during the ticks to frame k+1 "
         "(needs tracker.latency_frames >= 1; same results, less wall time)")
+
+    @model_validator(mode="after")
+    def _one_frame(self) -> RunSection:
+        if self.duration < 1.0 / self.frame_rate:
+            least = math.ceil(1e4 / self.frame_rate) / 1e4
+            raise ValueError(
+                f"run.duration {self.duration:g} s is shorter than one camera frame "
+                f"(1 / frame_rate = {1.0 / self.frame_rate:.4f} s): nothing would be tracked "
+                f"or controlled; use at least {least:.4f} s (demo: --duration)")
+        return self
 
 
 class SceneSection(_M):
@@ -74,6 +87,20 @@ class TargetSection(_M):
     def _three(cls, v: list[float]) -> list[float]:
         if len(v) != 3:
             raise ValueError("needs three numbers [x, y, z] in metres")
+        return v
+
+    @model_validator(mode="after")
+    def _path_needs_file(self) -> TargetSection:
+        if self.trajectory == "path" and not self.path_file:
+            raise ValueError("target.trajectory = 'path' needs target.path_file (a CSV file "
+                             "with rows t,x,y,z)")
+        return self
+
+    @field_validator("hide")
+    @classmethod
+    def _window(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"needs [t0, t1] with t0 < t1 (seconds), got {list(v)}")
         return v
 
 
@@ -245,13 +272,24 @@ def config_from_dict(data: dict[str, object], source: str = "config") -> RunConf
 
 
 def load_config(path: str | Path) -> RunConfig:
+    """Read and validate a TOML run config. Raises :class:`ConfigError` for a missing file, a
+    folder, text that is not UTF-8 or not TOML, an empty config (no settings at all: it would
+    run the defaults without saying so) and every invalid field."""
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"config {p} is a folder; give a TOML file (see configs/*.toml)")
     if not p.is_file():
         raise ConfigError(f"config file {p} not found; see configs/ for examples")
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                          f"{exc.start}); save the file as UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    if not data:
+        raise ConfigError(f"{p} is empty (no settings); a run needs at least its sections, e.g. "
+                          "[run] duration = 10.0 — copy one of configs/*.toml")
     return config_from_dict(data, str(p))
 
 

@@ -390,6 +390,14 @@ def _outcome(sy: System) -> dict[str, Any]:
         return {"error": f"outcome failed: {type(exc).__name__}: {exc}"}
 
 
+def preflight(cfg: RunConfig) -> None:
+    """Check what a valid config refers to (a ``target.path_file``) before any work starts
+    or any output folder is made; raises :class:`~vergence.errors.ConfigError`."""
+    from vergence.systems.base import target_motion
+
+    target_motion(cfg.target)
+
+
 def run_config(cfg: RunConfig, out: str | Path | None,
                progress: Callable[[float], None] | None = None,
                tracker: PoseTracker | None = None, taps: Sequence[LoopTap] = ()) -> RunResult:

@@ -63,17 +63,51 @@ class System:
         self.robot.close()
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def load_path(path: str) -> tuple[F64, F64]:
-    """A ``target.path_file``: CSV rows ``t,x,y,z`` (offsets in Σ_M0)."""
+    """A ``target.path_file``: CSV rows ``t,x,y,z`` (offsets in Σ_M0, m), UTF-8, ``#``
+    comments; at least two rows, times increasing strictly, every value finite. Raises
+    :class:`ConfigError` naming the file and what is wrong."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"target.path_file {p} not found")
+        raise ConfigError(f"target.path_file {p} not found (a CSV file with rows t,x,y,z)")
+    where = f"target.path_file {p}"
     try:
-        a = np.loadtxt(p, delimiter=",", comments="#", ndmin=2)
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{where}: not UTF-8 text (offset {exc.start}); save it as UTF-8 "
+                          "CSV rows t,x,y,z") from None
+    rows = [ln.split("#", 1)[0].strip() for ln in text.splitlines()]
+    rows = [r for r in rows if r]
+    if rows and not any(_is_number(v) for v in rows[0].split(",")):
+        rows = rows[1:]  # a header line such as "t,x,y,z"
+    if not rows:
+        raise ConfigError(f"{where}: no rows; expected CSV rows t,x,y,z (at least 2)")
+    try:
+        a = np.array([[float(v) for v in r.split(",")] for r in rows if r.count(",") == 3])
     except ValueError as exc:
-        raise ConfigError(f"target.path_file {p}: expected CSV rows t,x,y,z ({exc})") from None
-    if a.shape[1] != 4:
-        raise ConfigError(f"target.path_file {p}: expected 4 columns t,x,y,z, got {a.shape[1]}")
+        raise ConfigError(f"{where}: expected CSV rows t,x,y,z of numbers ({exc})") from None
+    bad = [r for r in rows if r.count(",") != 3]
+    if bad:
+        raise ConfigError(f"{where}: expected 4 columns t,x,y,z, got {bad[0].count(',') + 1} "
+                          f"in row {bad[0]!r}")
+    if len(a) < 2:
+        raise ConfigError(f"{where}: needs at least 2 rows t,x,y,z, got {len(a)}")
+    if not np.isfinite(a).all():
+        k = int(np.argmax(~np.isfinite(a).all(axis=1)))
+        raise ConfigError(f"{where}: every value must be finite; row {k + 1} is {rows[k]!r}")
+    dt = np.diff(a[:, 0])
+    if not (dt > 0).all():
+        k = int(np.argmax(dt <= 0)) + 1
+        raise ConfigError(f"{where}: times must increase strictly; row {k + 1} has t = "
+                          f"{a[k, 0]:g} after t = {a[k - 1, 0]:g}")
     return a[:, 0], a[:, 1:]
 
 
@@ -84,10 +118,13 @@ def target_motion(tg: TargetSection) -> TargetMotion:
         if not tg.path_file:
             raise ConfigError("target.trajectory = 'path' needs target.path_file")
         path_t, path_xyz = load_path(tg.path_file)
-    return TargetMotion(
-        T0=make_T(R_SEED, tg.initial_position), kind=tg.trajectory, amplitude=tg.amplitude,
-        omega=tg.omega, sign=float(tg.sign), path_t=path_t, path_xyz=path_xyz, hide=tg.hide,
-    )
+    try:
+        return TargetMotion(
+            T0=make_T(R_SEED, tg.initial_position), kind=tg.trajectory, amplitude=tg.amplitude,
+            omega=tg.omega, sign=float(tg.sign), path_t=path_t, path_xyz=path_xyz, hide=tg.hide,
+        )
+    except ValueError as exc:
+        raise ConfigError(f"[target]: {exc}") from None
 
 
 def configured_tracker(cfg: RunConfig, truth: Callable[[float], F64], target_points: F64) -> PoseTracker:

@@ -346,18 +346,28 @@ def read_rows(path: str | Path) -> list[dict[str, Any]]:
 
 
 # -- export --------------------------------------------------------------------------------
-def export_run(run_h5: str | Path, out_dir: str | Path, images: bool = False) -> dict[str, Path]:
+def export_run(run_h5: str | Path, out_dir: str | Path, images: bool = False,
+               overwrite: bool = False) -> dict[str, Path]:
     """Export a run file for offline tracking: ``rig.json`` (per-frame camera poses,
     Σ_ref = world), ``truth.csv`` (the *ground-truth* marker pose per frame, world frame, for
     scoring a tracker — no tracker ever sees it), a ``README.txt``, and with ``images`` the
     stereo pairs as ``left/000000.png``, ``right/000000.png``, ...
 
     Needs a run made with ``record.all_frames = true``; raises :class:`RunFileError` otherwise.
+    ``out_dir`` must not exist, or be an empty folder; an existing one with files in it is
+    refused (:class:`ConfigError`) unless ``overwrite`` (its files of the same names are then
+    replaced, others left).
     """
     src = Path(run_h5)
     if not src.is_file():
         raise RunFileError(f"run file {src} not found")
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"export folder {out} is not a folder (a file of that name exists); "
+                          "give a new folder name")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise ConfigError(f"export folder {out} exists and is not empty; give a new folder, or "
+                          "--force to write into it (files of the same names are replaced)")
     try:
         f = h5py.File(src, "r")
     except OSError as exc:

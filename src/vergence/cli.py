@@ -316,6 +316,61 @@ def reproduce(
         fail(console, exc)
 
 
+@app.command()
+def faults(
+    out: Annotated[Path, typer.Option(help="folder for the run files and the report")] = Path(
+        "runs/faults"),
+    cases: Annotated[str | None, typer.Option(help="comma-separated fault cases (default: all)")] = None,
+    severities: Annotated[str | None, typer.Option(help="low,mid,high (default: all)")] = None,
+    heads: Annotated[str | None, typer.Option(help="eye_vergence,fixed (default: both)")] = None,
+    quick: Annotated[bool, typer.Option(help="high severity, eye-vergence head only")] = False,
+    force: Annotated[bool, typer.Option(help="replace the run files of an earlier matrix")] = False,
+    list_cases: Annotated[bool, typer.Option("--list", help="print the fault cases and exit")] = False,
+) -> None:
+    """Fault-injection matrix on the closed loop (RM-GA, both heads): limit violations,
+    non-finite commands, run files, error and re-lock time per fault and severity."""
+    import os
+
+    from vergence.experiments.faults import SPECS, plan_matrix, run_matrix, write_report
+
+    def names(text: str | None) -> list[str] | None:
+        return None if text is None else [v.strip() for v in text.split(",") if v.strip()]
+
+    try:
+        if list_cases:
+            for c, sp in SPECS.items():
+                console.print(f"{c:16s} {sp.what}; {sp.unit}: "
+                              f"{', '.join(f'{v:g}' for v in sp.levels)}", markup=False)
+            return
+        cells = plan_matrix(names(cases), names(severities) or (["high"] if quick else None),
+                            names(heads) or (["eye_vergence"] if quick else None))
+        runs = out / "runs"
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"--out {out} is not a folder")
+        old = sorted(runs.glob("*.h5")) if runs.is_dir() else []
+        if old and not force:
+            raise ConfigError(f"{runs} holds {len(old)} run file(s) of an earlier matrix; give "
+                              "another --out, or --force to replace them")
+        for p in old:
+            p.unlink()
+        t0 = time.perf_counter()
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                      TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
+                      console=console) as prog:
+            task = prog.add_task("faults", total=len(cells))
+            res = run_matrix(cells, runs, progress=lambda m: prog.advance(task))
+        p = write_report(res, out, {
+            "command": "vergence faults" + (" --quick" if quick else ""),
+            "wall": f"{time.perf_counter() - t0:.0f} s", "load average": f"{os.getloadavg()[0]:.1f}"})
+        bad = [m for m in res if not m["passed"]]
+        console.print(f"{len(res)} runs, {sum(m['violations'] for m in res)} limit violations, "
+                      f"{sum(m['nonfinite_sent'] for m in res)} non-finite commands sent, "
+                      f"{len(bad)} not passed (see the report)", markup=False)
+        console.print(f"[green]report:[/green] {p}")
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
+
+
 from vergence.cli_track import register as _register_track  # noqa: E402, I001
 _register_track(app)
 from vergence.cli_camera import register as _register_camera  # noqa: E402, I001

@@ -165,16 +165,23 @@ class _Tracked:
         return self.job
 
 
-def _track(tracker: PoseTracker, frame: StereoFrame) -> _Done:
+def _track(tracker: PoseTracker, frame: StereoFrame, has_images: bool = True,
+           t: float = 0.0) -> _Done:
+    """Track a frame that passes :func:`screen_frame`; one that does not becomes an invalid
+    estimate saying why (the tracker never sees it) and a frame without pixels."""
     t0 = time.perf_counter()
-    est = tracker.update(frame)
+    problem = screen_frame(frame, has_images)
+    if problem is None:
+        est = tracker.update(frame)
+    else:
+        est = PoseEstimate.invalid(frame.t if np.isfinite(frame.t) else t, problem)
+        frame = _safe_frame(frame, t)
     return frame, est, 0.0, time.perf_counter() - t0
 
 
-def _develop_and_track(source: Any, exposure: Any, tracker: PoseTracker) -> _Done:
+def _develop_and_track(source: Any, exposure: Any, tracker: PoseTracker, t: float = 0.0) -> _Done:
     t0 = time.perf_counter()
-    frame = source.develop(exposure)
-    _, est, _, track_s = _track(tracker, frame)
+    frame, est, _, track_s = _track(tracker, source.develop(exposure), True, t)
     return frame, est, time.perf_counter() - t0 - track_s, track_s
 
 
@@ -305,12 +312,13 @@ class ClosedLoop:
             src: Any = sy.source
             exposure = src.expose()
             lp.timing.render += time.perf_counter() - t0
-            job = lp.worker.submit(_develop_and_track, src, exposure, sy.tracker)
+            job = lp.worker.submit(_develop_and_track, src, exposure, sy.tracker, t)
         else:
             frame: StereoFrame = sy.source.capture()
             lp.timing.render += time.perf_counter() - t0
-            job = (lp.worker.submit(_track, sy.tracker, frame) if lp.worker is not None
-                   else _track(sy.tracker, frame))
+            imgs = sy.source.has_images
+            job = (lp.worker.submit(_track, sy.tracker, frame, imgs, t) if lp.worker is not None
+                   else _track(sy.tracker, frame, imgs, t))
         st = sy.robot.state()
         entry = _Tracked(lp.frames, t, T_M, st, job)
         lp.pending.append(entry)
@@ -388,6 +396,51 @@ def _outcome(sy: System) -> dict[str, Any]:
         return dict(sy.outcome())
     except Exception as exc:  # the run's own result must still be written
         return {"error": f"outcome failed: {type(exc).__name__}: {exc}"}
+
+
+def screen_frame(frame: StereoFrame, has_images: bool) -> str | None:
+    """Why ``frame`` must not reach the tracker (None: it may). A source may deliver a frame
+    without pixels (a dropped frame, a camera that has gone away: empty images), pixels that
+    are not uint8 RGB of the camera's size (a float image holding NaN, a truncated buffer),
+    or a rig with non-finite poses (a bad encoder read); the loop then treats the frame as
+    no estimate (feedback cut, seed 000 Sect. 4) instead of stopping the run."""
+    if not np.isfinite(frame.t):
+        return "frame rejected: non-finite time stamp"
+    rig = frame.rig
+    for name, T in (("T_world_ref", rig.T_world_ref), ("T_ref_left", rig.T_ref_left),
+                    ("T_ref_right", rig.T_ref_right)):
+        if not np.isfinite(T).all():
+            return f"frame rejected: non-finite camera pose {name}"
+    if not has_images:
+        return None
+    if frame.left.size == 0 or frame.right.size == 0:
+        return "no image (frame dropped or camera disconnected)"
+    from vergence.errors import ImageError
+    from vergence.vision.frame import check_image
+
+    try:
+        check_image(frame.left, rig.left, "left")
+        check_image(frame.right, rig.right, "right")
+    except ImageError as exc:
+        return f"frame rejected: {exc}"
+    return None
+
+
+def _safe_frame(frame: StereoFrame, t: float) -> StereoFrame:
+    """A rejected frame as the recorder and taps may hold it: no pixels, a finite time, and
+    the rig's poses where finite (identity where not: an invalid estimate never uses them).
+    Runs on the tracker's thread: it touches nothing but the frame."""
+    from dataclasses import replace
+
+    rig = frame.rig
+    fix = {k: (T if np.isfinite(T).all() else np.eye(4)) for k, T in (
+        ("T_world_ref", rig.T_world_ref), ("T_ref_left", rig.T_ref_left),
+        ("T_ref_right", rig.T_ref_right))}
+    if any(fix[k] is not getattr(rig, k) for k in fix):
+        rig = replace(rig, T_world_ref=fix["T_world_ref"], T_ref_left=fix["T_ref_left"],
+                      T_ref_right=fix["T_ref_right"])
+    empty = np.zeros((0, 0, 3), np.uint8)
+    return StereoFrame(frame.t if np.isfinite(frame.t) else t, empty, empty, rig, frame.index)
 
 
 def preflight(cfg: RunConfig) -> None:

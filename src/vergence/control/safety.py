@@ -36,6 +36,7 @@ class SafetyLayer:
         """Running total of clamped command entries (all kinds)."""
         self._q_hi = limits.q_max - margin
         self._q_lo = limits.q_min + margin
+        self._last_q: F64 | None = None
 
     def velocity(self, qd_cmd: F64, q: F64) -> F64:
         """Joint velocity command within speed limits, slowing to 0 at the position limits.
@@ -49,6 +50,13 @@ class SafetyLayer:
             bad = ~np.isfinite(cmd)
             self.nonfinite += int(bad.sum())
             cmd = np.where(bad, 0.0, cmd)
+        if not np.isfinite(q).all():
+            # a joint whose reading is not finite cannot be kept off its limits: hold it
+            # (without this the brake bounds below turn NaN and the NaN passes to the robot)
+            badq = ~np.isfinite(q)
+            self.nonfinite += int(badq.sum())
+            q = np.where(badq, 0.5 * (self._q_lo + self._q_hi), q)
+            cmd = np.where(badq, 0.0, cmd)
         hi = np.minimum(lim.qd_max, np.maximum(self.brake_gain * (self._q_hi - q), 0.0))
         lo = -np.minimum(lim.qd_max, np.maximum(self.brake_gain * (q - self._q_lo), 0.0))
         out = np.minimum(np.maximum(cmd, lo), hi)
@@ -68,7 +76,12 @@ class SafetyLayer:
             bad = ~np.isfinite(cmd)
             self.nonfinite += int(bad.sum())
             cmd = np.where(bad, q, cmd)
+        if not np.isfinite(cmd).all():  # the measured angle was not finite either: keep the
+            bad = ~np.isfinite(cmd)     # last desired angle sent (else the mid-range)
+            keep = self._last_q if self._last_q is not None else 0.5 * (self._q_lo + self._q_hi)
+            cmd = np.where(bad, keep, cmd)
         out = np.clip(cmd, self._q_lo, self._q_hi)
+        self._last_q = out
         changed = out != cmd
         if changed.any():
             self.position_clamps += changed

@@ -51,8 +51,10 @@ class SoakTap:
         self.wall_s = wall_s
         self.t0 = time.perf_counter()
         self.last = self.t0
+        self.last_cpu = time.process_time()
         self.next_rss = 0.0
         self.frame_s: list[float] = []
+        self.cpu_s: list[float] = []
         self.track_s: list[float] = []
         self.frame_wall: list[float] = []
         self.valid: list[bool] = []
@@ -61,16 +63,18 @@ class SoakTap:
 
     def start(self, system: Any) -> None:
         self.t0 = self.last = time.perf_counter()
+        self.last_cpu = time.process_time()
 
     def frame(self, ev: FrameEvent) -> None:
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.process_time()
         w = now - self.t0
         if ev.index > 0:
             self.frame_s.append(now - self.last)
+            self.cpu_s.append(cpu - self.last_cpu)
             self.track_s.append(ev.track_s)
             self.frame_wall.append(w)
             self.valid.append(bool(ev.estimate.valid))
-        self.last = now
+        self.last, self.last_cpu = now, cpu
         if w >= self.next_rss:
             self.rss.append((w, rss_mib()))
             self.next_rss += 1.0
@@ -121,6 +125,7 @@ def main() -> None:
     warm = r[r[:, 0] >= WARMUP_S]
     slope = float(np.polyfit(warm[:, 0], warm[:, 1], 1)[0]) * 3600 if len(warm) > 10 else float("nan")
     fs, ts, fw = np.asarray(tap.frame_s), np.asarray(tap.track_s), np.asarray(tap.frame_wall)
+    cs = np.asarray(tap.cpu_s)
     wall = float(rf.attrs["wall_s"])
     sim = float(rf.attrs["sim_s"])
     res: dict[str, Any] = {
@@ -141,6 +146,9 @@ def main() -> None:
         "frame_ms_max": float(fs.max()) * 1e3 if len(fs) else float("nan"),
         "track_ms_p50": pct(ts, 50),
         "track_ms_p99": pct(ts, 99),
+        "cpu_ms_p50": pct(cs, 50),
+        "cpu_ms_p90": pct(cs, 90),
+        "cpu_ms_p99": pct(cs, 99),
         "run_file_mib": path.stat().st_size / 2**20,
         "run_file_ticks": len(rf.tick["t"]),
         "run_file_complete": rf.complete,
@@ -155,6 +163,9 @@ def main() -> None:
                 "frame_ms_p50": pct(fs[sel], 50),
                 "frame_ms_p99": pct(fs[sel], 99),
                 "track_ms_p50": pct(ts[sel], 50),
+                "cpu_ms_p50": pct(cs[sel], 50),
+                "cpu_ms_p99": pct(cs[sel], 99),
+                "rss_mib_end": float(r[r[:, 0] <= wall * (k + 1) / 4 + 1.0][-1, 1]),
                 "valid_fraction": float(v.mean()) if len(v) else float("nan"),
                 "frames": int(sel.sum()),
             }
@@ -177,13 +188,20 @@ def main() -> None:
         f"{res['frame_ms_p90']:.1f}, p99 {res['frame_ms_p99']:.1f}, max {res['frame_ms_max']:.0f}; "
         f"tracker p50 {res['track_ms_p50']:.1f} ms, p99 {res['track_ms_p99']:.1f}"
     )
+    print(
+        f"process CPU per frame (less sensitive to other jobs): p50 {res['cpu_ms_p50']:.1f} ms, "
+        f"p90 {res['cpu_ms_p90']:.1f}, p99 {res['cpu_ms_p99']:.1f}"
+    )
     for k, qd in enumerate(res["quarters"]):
         print(
             f"  quarter {k + 1}: frame p50 {qd['frame_ms_p50']:.1f} ms, p99 {qd['frame_ms_p99']:.1f}, "
+            f"CPU p50 {qd['cpu_ms_p50']:.1f} ms, p99 {qd['cpu_ms_p99']:.1f}, "
+            f"RSS {qd['rss_mib_end']:.0f} MiB, "
             f"tracker p50 {qd['track_ms_p50']:.1f} ms, valid {100 * qd['valid_fraction']:.1f} % "
             f"({qd['frames']} frames)"
         )
     if a.json is not None:
+        res["rss_samples"] = r.tolist()  # [wall s, MiB], one per second
         a.json.write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
         print(f"figures: {a.json}")
 

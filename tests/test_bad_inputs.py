@@ -405,7 +405,91 @@ OPTIONS = [
     ),
 ]
 
-ALL = CONFIGS + PATHS + RIGS + IMAGES + VIDEOS + RUNFILES + OPTIONS
+CAMERA = [
+    Case(
+        "calibrate-missing-folder",
+        lambda e, t: [
+            "calibrate",
+            "--left",
+            str(t / "no"),
+            "--right",
+            str(t / "no"),
+            "--square",
+            "0.025",
+            "--board",
+            "9x6",
+            "--out",
+            str(t / "r.json"),
+        ],
+        ("no", "not found"),
+    ),
+    Case(
+        "calibrate-board-text",
+        lambda e, t: [
+            "calibrate",
+            "--left",
+            str(e.left),
+            "--right",
+            str(e.right),
+            "--square",
+            "0.025",
+            "--board",
+            "9by6",
+            "--out",
+            str(t / "r.json"),
+        ],
+        ("board", "9x6", "9by6"),
+    ),
+    Case(
+        "calibrate-square-negative",
+        lambda e, t: [
+            "calibrate",
+            "--left",
+            str(e.left),
+            "--right",
+            str(e.right),
+            "--square",
+            "-1",
+            "--board",
+            "9x6",
+            "--out",
+            str(t / "r.json"),
+        ],
+        ("square", "> 0"),
+    ),
+    Case(
+        "capture-clock-unknown",
+        lambda e, t: ["capture", "0", "1", "--out", str(t / "c"), "--clock", "sundial"],
+        ("--clock", "sundial"),
+    ),
+    Case(
+        "capture-track-without-rig",
+        lambda e, t: ["capture", "0", "1", "--out", str(t / "c"), "--track"],
+        ("--track", "--rig"),
+    ),
+    Case(
+        "capture-missing-video",
+        lambda e, t: ["capture", str(t / "a.mp4"), str(t / "b.mp4"), "--out", str(t / "c")],
+        ("a.mp4", "video file"),
+    ),
+    Case(
+        "capture-format-gif",
+        lambda e, t: ["capture", "0", "1", "--out", str(t / "c"), "--format", "gif"],
+        ("gif", ".png"),
+    ),
+    Case(
+        "capture-frames-zero",
+        lambda e, t: ["capture", "0", "1", "--out", str(t / "c"), "--frames", "0"],
+        ("--frames", ">= 1"),
+    ),
+    Case(
+        "capture-duration-zero",
+        lambda e, t: ["capture", "0", "1", "--out", str(t / "c"), "--duration", "0"],
+        ("--duration", "> 0"),
+    ),
+]
+
+ALL = CONFIGS + PATHS + RIGS + IMAGES + VIDEOS + RUNFILES + OPTIONS + CAMERA
 
 
 def test_corpus_is_large_and_ids_unique() -> None:

@@ -38,6 +38,11 @@ def test_signal_ends_cli_run_cleanly(tmp_path: Path, sig: signal.Signals, code: 
                          env={**os.environ, "COLUMNS": "200"})
     try:
         wait_for(lambda: any(out.glob("*/run.h5")))
+        # the first rows reach the file (0.5 s wall-clock flush) once the loop runs: on a
+        # loaded machine that can be seconds after the file is made
+        f = next(out.glob("*/run.h5"))
+        size0 = f.stat().st_size
+        wait_for(lambda: f.stat().st_size > size0)
         time.sleep(1.2)
         p.send_signal(sig)
         text, _ = p.communicate(timeout=30)
@@ -54,7 +59,7 @@ def test_signal_ends_cli_run_cleanly(tmp_path: Path, sig: signal.Signals, code: 
     assert rf.attrs["stop_reason"].startswith(f"stopped by {sig.name} at t = ")
     sim_s = float(rf.attrs["sim_s"])
     t = rf.tick["t"]
-    assert sim_s > 0.5 and len(t) > 100
+    assert sim_s > 0 and len(t) > 0  # it got going (how far depends on the machine's load)
     # everything up to the stop is in the file: the last recorded tick (1 in 5) and frame
     assert sim_s - t[-1] <= 5e-3 + 1e-9
     assert sim_s - rf.frame["t"][-1] <= 1 / 30 + 1e-9

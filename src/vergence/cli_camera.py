@@ -131,6 +131,10 @@ def capture(
     try:
         if clock not in ("auto", "source", "host"):
             raise ConfigError(f"--clock must be auto, source or host, got {clock!r}")
+        if frames is not None and frames < 1:
+            raise ConfigError(f"--frames must be >= 1 (pairs to capture), got {frames}")
+        if duration is not None and not duration > 0:
+            raise ConfigError(f"--duration must be > 0 (seconds), got {duration}")
         r = load_rig(rig) if rig is not None else None
         live = None
         if track:

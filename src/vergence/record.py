@@ -97,9 +97,12 @@ FRAME_FIELDS: dict[str, tuple[int | str, ...]] = {
     "t": (), "est": (7,), "est_ref": (7,), "true": (7,), "fitness": (), "valid": (),
     "track_s": (), "reason": (),
 }
-#: HDF5 chunk cache of a file being written: holds the open 1024-row chunk of every table
-#: dataset (HDF5's default of 1 MiB does not, and each flush then re-reads and rewrites them)
-RDCC_NBYTES = 16 * 1024 * 1024
+#: HDF5 chunk cache of a file being written, per dataset (HDF5 gives every dataset its own):
+#: 1 MiB holds a table's open 1024-row chunk (at most 80 KiB), and RDCC_W0 = 1 evicts the
+#: chunks already filled first. 16 MiB per dataset kept every chunk written in memory until
+#: it held 16 MiB of each table: a 20-minute soak grew by 135 MiB (benchmarks/soak.py).
+RDCC_NBYTES = 1024 * 1024
+RDCC_W0 = 1.0
 #: frame datasets holding UTF-8 strings
 STRING_FIELDS = frozenset({"reason"})
 
@@ -181,7 +184,7 @@ class RunWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.path.exists():
             raise RunFileError(f"{self.path} exists; choose another output or delete it")
-        self.f = h5py.File(self.path, "w", rdcc_nbytes=RDCC_NBYTES)
+        self.f = h5py.File(self.path, "w", rdcc_nbytes=RDCC_NBYTES, rdcc_w0=RDCC_W0)
         a = self.f.attrs
         a["schema_version"] = SCHEMA_VERSION
         a["system"] = system

@@ -241,22 +241,25 @@ class ClosedLoop:
         cfg, sy = self.cfg, self.system
         robot = sy.robot
         n_ticks = round(cfg.run.duration / robot.dt)
-        rec = (Recorder(out, sy, cfg.record, config_to_toml(cfg), cfg.run.seed)
-               if out is not None else None)
-        lp = _Loop(Timing(), rec, cfg.tracker.latency_frames, taps=tuple(taps))
-        if cfg.run.pipeline and lp.latency >= 1 and getattr(sy.tracker, "off_thread", False):
-            lp.worker = ThreadPoolExecutor(1, thread_name_prefix="vergence-tracker")
-            lp.staged = hasattr(sy.source, "expose") and hasattr(sy.source, "develop")
-        wall0 = time.perf_counter()
-        reason = "finished"
         stop = _StopRequest()
-        try:
-            with stop.installed():
+        # handlers first: a stop while the run file is being made (imports for its
+        # versions attribute can take a second) still ends the run cleanly
+        with stop.installed():
+            rec = (Recorder(out, sy, cfg.record, config_to_toml(cfg), cfg.run.seed)
+                   if out is not None else None)
+            lp = _Loop(Timing(), rec, cfg.tracker.latency_frames, taps=tuple(taps))
+            if cfg.run.pipeline and lp.latency >= 1 and getattr(sy.tracker, "off_thread", False):
+                lp.worker = ThreadPoolExecutor(1, thread_name_prefix="vergence-tracker")
+                lp.staged = hasattr(sy.source, "expose") and hasattr(sy.source, "develop")
+            wall0 = time.perf_counter()
+            reason = "finished"
+            try:
                 for tap in lp.taps:
                     tap.start(sy)
                 for k in range(n_ticks):
                     if stop.signum is not None:
-                        reason = f"stopped by {signal.Signals(stop.signum).name} at t = {robot.t:.3f} s"
+                        sig = signal.Signals(stop.signum).name
+                        reason = f"stopped by {sig} at t = {robot.t:.3f} s"
                         break
                     t = robot.t
                     T_M = sy.scene.update(t)
@@ -266,36 +269,36 @@ class ClosedLoop:
                             break
                     self._control_tick(lp, k, T_M)
                 self._write_frames(lp, wait=True)
-        except KeyboardInterrupt:
-            reason = "interrupted (Ctrl-C)"
-            raise
-        except BaseException as exc:
-            reason = f"error: {type(exc).__name__}: {exc}"
-            raise
-        finally:
-            if lp.worker is not None:
-                with contextlib.suppress(Exception):  # the run's own error is on its way up
-                    self._write_frames(lp, wait=True)
-                if lp.staged and hasattr(sy.source, "close_thread"):
-                    with contextlib.suppress(Exception):
-                        lp.worker.submit(sy.source.close_thread).result()
-                lp.worker.shutdown(wait=True, cancel_futures=True)
-            tm = lp.timing
-            tm.wall = time.perf_counter() - wall0
-            tm.sim = robot.t
-            clamps = sy.safety.counts()
-            outcome = _outcome(sy)
-            if rec is not None:
-                if outcome:
-                    rec.writer.set_attrs(outcome=json.dumps(outcome, default=_json_default))
-                rec.close(reason == "finished", reason,
-                          clamps_speed=clamps["speed"], clamps_position=clamps["position"],
-                          clamps_torque=clamps["torque"], nonfinite_commands=clamps["nonfinite"],
-                          wall_s=tm.wall, sim_s=tm.sim)
-            for tap in lp.taps:
-                tap.close(reason)
+            except KeyboardInterrupt:
+                reason = "interrupted (Ctrl-C)"
+                raise
+            except BaseException as exc:
+                reason = f"error: {type(exc).__name__}: {exc}"
+                raise
+            finally:
+                if lp.worker is not None:
+                    with contextlib.suppress(Exception):  # the run's own error is on its way up
+                        self._write_frames(lp, wait=True)
+                    if lp.staged and hasattr(sy.source, "close_thread"):
+                        with contextlib.suppress(Exception):
+                            lp.worker.submit(sy.source.close_thread).result()
+                    lp.worker.shutdown(wait=True, cancel_futures=True)
+                tm = lp.timing
+                tm.wall = time.perf_counter() - wall0
+                tm.sim = robot.t
+                clamps = sy.safety.counts()
+                outcome = _outcome(sy)
+                if rec is not None:
+                    if outcome:
+                        rec.writer.set_attrs(outcome=json.dumps(outcome, default=_json_default))
+                    rec.close(reason == "finished", reason,
+                              clamps_speed=clamps["speed"], clamps_position=clamps["position"],
+                              clamps_torque=clamps["torque"], nonfinite_commands=clamps["nonfinite"],
+                              wall_s=tm.wall, sim_s=tm.sim)
+                for tap in lp.taps:
+                    tap.close(reason)
         path = Path(out) if out else None
-        if stop.signum is not None:
+        if stop.signum is not None and reason != "finished":  # (a stop after the last tick: done)
             raise RunStopped(stop.signum, reason, path)
         return RunResult(path, lp.timing, clamps, lp.frames, reason, sy.controller.task_error(),
                          outcome)

@@ -29,6 +29,7 @@ Truth is used here for scoring only: the tracker and controllers never see it.
 
 from __future__ import annotations
 
+import json
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -398,7 +399,8 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
 
 
 def write_report(results: Sequence[dict[str, Any]], out: Path, meta: dict[str, str]) -> Path:
-    """``out/faults.md`` and ``out/summary.json`` (the ``faults.*`` keys)."""
+    """``out/faults.md``, ``out/summary.json`` (the ``faults.*`` keys) and ``out/results.json``
+    (every figure of every run)."""
     out.mkdir(parents=True, exist_ok=True)
     summary = Summary()
     body = faults_section(results, summary)
@@ -406,4 +408,9 @@ def write_report(results: Sequence[dict[str, Any]], out: Path, meta: dict[str, s
     p = out / "faults.md"
     p.write_text("\n".join(head) + body, encoding="utf-8")
     summary.write(out / "summary.json")
+    clean = [
+        {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in m.items()}
+        for m in results
+    ]
+    (out / "results.json").write_text(json.dumps(clean, indent=1) + "\n", encoding="utf-8")
     return p

@@ -48,6 +48,7 @@ def test_reduced_matrix_is_safe_and_recovers(matrix: list[dict]) -> None:
         assert m["file_ok"], (where, m["file_problem"])
         assert m["relock_s"] is not None and m["relock_s"] <= 1.0, (where, m)
         assert m["err_after_mm"] < 2.0, (where, m)
+        assert m["valid_after"] >= 0.9 and m["passed"], (where, m)
     by = {m["case"]: m for m in matrix}
     # the faults really happened: frames spoilt, readings corrupted, the feedback cut
     assert by["nan_image"]["spoilt_frames"] >= 25 and by["nan_image"]["valid_during"] == 0.0

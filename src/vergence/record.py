@@ -98,10 +98,12 @@ FRAME_FIELDS: dict[str, tuple[int | str, ...]] = {
     "track_s": (), "reason": (),
 }
 #: HDF5 chunk cache of a file being written, per dataset (HDF5 gives every dataset its own):
-#: 1 MiB holds a table's open 1024-row chunk (at most 80 KiB), and RDCC_W0 = 1 evicts the
-#: chunks already filled first. 16 MiB per dataset kept every chunk written in memory until
-#: it held 16 MiB of each table: a 20-minute soak grew by 135 MiB (benchmarks/soak.py).
-RDCC_NBYTES = 1024 * 1024
+#: 256 KiB holds a table's open 1024-row chunk (at most 80 KiB), and RDCC_W0 = 1 evicts the
+#: chunks already filled first, so a writer's caches stay under ~8 MiB. 16 MiB per dataset
+#: kept every chunk written until each table's cache held 16 MiB: a 20-minute soak grew by
+#: 135 MiB (benchmarks/soak.py); writing 200 000 tick rows: +139 MiB then, +7 MiB now, at
+#: the same speed.
+RDCC_NBYTES = 256 * 1024
 RDCC_W0 = 1.0
 #: frame datasets holding UTF-8 strings
 STRING_FIELDS = frozenset({"reason"})

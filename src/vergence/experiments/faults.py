@@ -54,6 +54,8 @@ RECOVER_S = 2.5
 LOCK_MM = 5.0
 LOCK_FRAMES = 5
 RELOCK_TARGET_S = 1.0
+KEPT_FRACTION = 0.9
+"""A re-lock counts when the estimate is also valid on this fraction of the last second."""
 SEVERITIES = ("low", "mid", "high")
 HEADS = ("eye_vergence", "fixed")
 
@@ -184,6 +186,7 @@ def run_case(
         and m["file_ok"]
         and m["relock_s"] is not None
         and m["relock_s"] <= RELOCK_TARGET_S
+        and m["valid_after"] >= KEPT_FRACTION
     )
     return m
 
@@ -246,6 +249,7 @@ def score(path: Path, fault: Fault, duration: float, every: int) -> dict[str, An
         "relock_s": relock,
         "err_after_mm": _rms(err[last]),
         "valid_after": float(valid[last].mean()),
+        "in_view_last": float(np.nanmean(tk["in_view"][tk["t"] >= tk["t"][-1] - 1.0])),
         "hand_after_mm": _rms(np.asarray(he)),
         "nonfinite_caught": int(rf.attrs.get("nonfinite_commands", 0)),
         "in_view_back_s": float(tk["t"][back[0]] - fault.t1) if len(back) else None,
@@ -314,6 +318,10 @@ def why_not(m: dict[str, Any]) -> str:
         parts.append(f'tracker after the fault: "{m["reason_after"]}"')
     if m["relock_s"] is None:
         parts.append(f"no {LOCK_FRAMES} consecutive frames within {LOCK_MM:g} mm before the end")
+    if m.get("sigma_min") is not None and np.isfinite(m["sigma_min"]):
+        parts.append(f"smallest singular value of the arm Jacobian {m['sigma_min']:.3f}")
+    if m.get("hand_after_mm") is not None and np.isfinite(m["hand_after_mm"]):
+        parts.append(f"hand {m['hand_after_mm']:.0f} mm off at the end")
     return "; ".join(parts) or "re-acquired, but slowly (the search window had grown while lost)"
 
 
@@ -332,6 +340,8 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
             "relock_s",
             "err_after_mm",
             "hand_after_mm",
+            "valid_after",
+            "sigma_min",
             "passed",
             "level",
         ):
@@ -341,13 +351,15 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
             f"{m['nonfinite_sent']} / {m['nonfinite_caught']} | "
             f"{'yes' if m['file_ok'] else 'NO: ' + (m.get('file_problem') or m['error'])} | "
             f"{_f(100 * m['valid_during'] if m['valid_during'] is not None else None, 0)} % | "
-            f"{_f(m['err_during_mm'])} | {_f(m['relock_s'], 2)} | {_f(m['err_after_mm'], 2)} | "
+            f"{_f(m['err_during_mm'])} | {_f(m['relock_s'], 2)} | "
+            f"{_f(100 * m['valid_after'], 0)} % | {_f(m['err_after_mm'], 2)} | "
             f"{_f(m['hand_after_mm'])} |"
         )
     viol = sum(m["violations"] for m in results)
     nf = sum(m["nonfinite_sent"] for m in results)
     files = all(m["file_ok"] for m in results)
     slow = [m for m in results if m["relock_s"] is None or m["relock_s"] > RELOCK_TARGET_S]
+    lost = [m for m in results if m not in slow and m["valid_after"] < KEPT_FRACTION]
     rl = [m["relock_s"] for m in results if m["relock_s"] is not None]
     summary.put("faults.all.runs", len(results))
     summary.put("faults.all.violations", viol)
@@ -355,6 +367,7 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
     summary.put("faults.all.files_ok", files)
     summary.put("faults.all.relock_max_s", max(rl) if rl else None)
     summary.put("faults.all.not_relocked_within_1s", len(slow))
+    summary.put("faults.all.lost_again_after_relock", len(lost))
     lines = [
         "## Fault matrix (`vergence faults`)",
         "",
@@ -367,7 +380,9 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
         "",
         f"**{len(results)} runs: {viol} limit violations, {nf} non-finite commands reached the "
         f"robot, run files {'all intact' if files else 'NOT all intact'}; "
-        f"{len(results) - len(slow)} re-locked within {RELOCK_TARGET_S:g} s.**",
+        f"{len(results) - len(slow)} re-locked within {RELOCK_TARGET_S:g} s, "
+        f"{len(results) - len(slow) - len(lost)} of them still tracking in the last second "
+        f"(valid ≥ {100 * KEPT_FRACTION:.0f} %).**",
         "",
         "| case | what |  strength |",
         "|---|---|---|",
@@ -378,8 +393,9 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
         ),
         "",
         "| case | severity (strength) | head | limit violations | non-finite sent / caught | "
-        "run file | valid during | error during mm | re-lock s | error after mm | hand after mm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "run file | valid during | error during mm | re-lock s | valid last 1 s | "
+        "error last 1 s mm | hand last 0.5 s mm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
     ]
@@ -388,6 +404,16 @@ def faults_section(results: Sequence[dict[str, Any]], summary: Summary) -> str:
         lines += [
             f"- {m['case']} / {m['severity']} / {m['head']}: re-lock {_f(m['relock_s'], 2)} s — {why_not(m)}"
             for m in slow
+        ]
+        lines.append("")
+    if lost:
+        lines += ["### Re-locked, then lost again", ""]
+        lines += [
+            f"- {m['case']} / {m['severity']} / {m['head']}: re-locked after "
+            f"{_f(m['relock_s'], 2)} s, valid on {_f(100 * m['valid_after'], 0)} % of the last "
+            f"second; the marker was in both views (truth) {_f(100 * m['in_view_last'], 0)} % "
+            f"of it, hand {_f(m['hand_after_mm'])} mm off at the end"
+            for m in lost
         ]
         lines.append("")
     errs = [m for m in results if m["error"]]

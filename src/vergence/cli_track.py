@@ -107,8 +107,7 @@ def track(
         _track_face(left, right, out, hfov, fps, population, generations, seed)
         return
     if model != "marker":
-        console.print(f"[red]error:[/red] --model must be marker or face, got {model!r}")
-        raise typer.Exit(2)
+        fail(console, ConfigError(f"--model must be marker or face, got {model!r}"))
     if right is None or rig is None:
         console.print("[red]error:[/red] the marker is tracked in stereo: give LEFT RIGHT and "
                       "--rig (or --model face for a face in one camera's video)")
@@ -200,9 +199,8 @@ def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float
             rows = track_face_frames(frames(), hfov, fps or 30.0, population=population,
                                      generations=generations, seed=seed)
         path = write_rows(rows, out)
-    except VergenceError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
     valid = [r for r in rows if r["valid"]]
     tb = Table(title="vergence track --model face (one camera)")
     tb.add_column("quantity")

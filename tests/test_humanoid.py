@@ -153,3 +153,40 @@ def test_pbvs_with_active_vision_reaches_the_block(tmp_path) -> None:
     # the head turned from the table to the gripper and followed it
     head = rf.joint_columns("q", "head")
     assert np.ptp(head[:, 1]) > 0.3
+
+
+def test_screw_tracked_against_truth_and_linear_fit() -> None:
+    """A short screw (Fig. 5): the EKF follows the gripper turning and moving along z_G while
+    LEDs come and go; the seed's linear-fit standard error is computed on the ramps."""
+    from vergence.experiments import humanoid as hx
+    from vergence.experiments.humanoid import linear_fit_se, screw_figures
+
+    t = np.linspace(0, 1, 50)
+    assert linear_fit_se(t, 3 * t + 1) == pytest.approx(0.0, abs=1e-12)
+    wiggle = np.where(np.arange(50) % 2, 0.01, -0.01)
+    assert linear_fit_se(t, 3 * t + wiggle) == pytest.approx(0.0101, rel=0.02)
+    cfg = hx.humanoid_config("screw", 0, duration=4.5, screw_seconds=1.5)
+    loop = ClosedLoop(cfg)
+    log = hx._FrameLog()
+    try:
+        res = loop.run(None, taps=[log])
+    finally:
+        loop.close()
+    win = res.outcome["screw_window"]
+    r = screw_figures(np.array(log.t), log.est, log.true, np.array(log.valid), (win[0], win[1]))
+    assert r.valid_frames >= 0.9 * r.frames > 30
+    assert r.pos_rms_mm < 1.5 and r.ori_rms_rad < 0.03
+    # the gripper really moved: 45 mm/s along z_G = -x_B, 0.35 rad/s in θ
+    slope = np.polyfit(r.t, r.true_rho[:, 0], 1)[0]
+    assert slope == pytest.approx(-0.045, rel=0.15)
+    assert np.polyfit(r.t, r.true_rho[:, 4], 1)[0] == pytest.approx(0.35, rel=0.15)
+
+
+def test_stacking_verdict_needs_truth_and_a_finished_task() -> None:
+    from vergence.experiments.humanoid import judge
+
+    ok = {"stacked": True, "problems": [], "failure": None, "controller_done": True}
+    assert judge(ok, 90) == (True, "")
+    assert judge({**ok, "controller_done": False, "phase": "carry"}, 90)[0] is False
+    bad = judge({**ok, "stacked": False, "problems": ["blue not on green (offset 30 mm)"]}, 90)
+    assert bad[0] is False and "blue not on green" in bad[1]

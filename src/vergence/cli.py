@@ -153,12 +153,17 @@ def demo(
     mujoco_viewer: MujocoViewerOpt = False,
     system: Annotated[str, typer.Option(
         help="pa10: longitudinal eye-vergence run (seed 001); patient: side-to-side person "
-        "(seed 003 Sect. 6.2)")] = "pa10",
+        "(seed 003 Sect. 6.2); humanoid: stacking with a mis-calibrated model (seed 004)")] = "pa10",
 ) -> None:
     """A short closed-loop run with figures, in a fresh folder: the PA-10 following a marker
     in depth (seed 001 Sect. 4), or the patient robot gazing at a person moving side to side
-    (``--system patient``, seed 003 Sect. 6.2; default 7.5 s)."""
+    (``--system patient``, seed 003 Sect. 6.2; default 7.5 s), or the humanoid stacking blocks
+    (``--system humanoid``, seed 004 Sect. 4; at most 60 s, it ends when the task does)."""
     from vergence.runner import preflight
+
+    if system == "humanoid":
+        _demo_humanoid(out, duration if duration is not None else 60.0)
+        return
     from vergence.viz import live_taps
 
     patient = system == "patient"
@@ -184,6 +189,27 @@ def demo(
                 console.print(line, markup=False, highlight=False)
     except (VergenceError, OSError) as exc:
         fail(console, exc)
+
+
+def _demo_humanoid(out: Path, duration: float) -> None:
+    from vergence.experiments.humanoid_demo import run_demo
+
+    d = _fresh_dir(out, "demo-humanoid")
+    try:
+        with console.status(f"humanoid stacking demo ({duration:.0f} s simulated at most)"):
+            r = run_demo(d, duration)
+    except (VergenceError, OSError) as exc:
+        fail(console, exc)
+    tb = Table(title=f"humanoid stacking demo — {r['sim_s']:.1f} s simulated")
+    tb.add_column("quantity")
+    tb.add_column("value", justify="right")
+    tb.add_row("stacked (truth)", "yes" if r["stacked"] else f"no: {r['reason']}")
+    tb.add_row("mis-calibration", str(r["outcome"].get("miscalibration", "")))
+    tb.add_row("EKF gripper error RMS (truth)", f"{r['est_err_rms_mm']:.1f} mm")
+    tb.add_row("frames", str(r["frames"]))
+    tb.add_row("wall time", f"{r['wall_s']:.1f} s")
+    console.print(tb)
+    console.print(f"figures and run file in {d}", markup=False, highlight=False)
 
 
 @app.command()

@@ -201,6 +201,7 @@ class HumanoidSection(_M):
     gaze_gain: float = Field(3.0, gt=0, le=20, description="k_α f = k_β f of eq. 4 (1/s)")
     max_speed: float = Field(0.08, gt=0, le=0.5, description="gripper speed cap (m/s)")
     max_rate: float = Field(0.8, gt=0, le=3.0, description="gripper rotation-rate cap (rad/s)")
+    screw_seconds: float = Field(7.0, gt=0, le=8.0, description="length of the screw (Fig. 5: 7 s)")
 
 
 class PatientSection(_M):

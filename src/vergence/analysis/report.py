@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from vergence.analysis.frequency import response, steady_state_start, trackability, tracking_errors
 from vergence.analysis.fullsearch_study import analyse_run
+from vergence.analysis.humanoid_report import humanoid_section
 from vergence.analysis.patient_report import patient_section
 from vergence.analysis.summary import Summary
 from vergence.experiments.execute import job_path
@@ -557,6 +558,7 @@ def build_report(runs: Path, jobs: list[Job], out: Path, meta: dict[str, str]) -
         lateral_section(runs, jobs, out, summary, "lateral"),
         lateral_section(runs, jobs, out, summary, "lateral_rmga"),
         patient_section(runs, jobs, out, summary),
+        humanoid_section(runs, jobs, out, summary),
     ]
     summary.write(out / "summary.json")
     p = out / "README.md"

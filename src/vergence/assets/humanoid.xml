@@ -22,7 +22,12 @@
   coupled by an equality (grasp width eps from the "grip" encoder: eps = 0.070 - 2 grip).
   Site "gripper" is the gripper frame G: origin at the grasp centre between the fingers,
   z the approach direction (out of the palm), x the closing direction.
-  Seven LEDs (emissive red; the system flashes them one at a time by their geom colour): four on the palm faces,
+  Seven LEDs (emissive red; the system flashes them one at a time by their geom colour): one
+  on each palm face low on the palm, a fifth higher on the +y face (so the pattern has no
+  symmetry and each of the +y and the +-x faces shows two LEDs apart in height), one on each
+  finger's outer face near the tip; they sit as close to the grasp centre as the hand allows
+  (the pose is extrapolated from them to the grasp centre, so a camera scale error grows with
+  that distance): four on the palm faces,
   one more on the palm's +y face, one on each finger's outer face (these move with eps); each LED sits on its face
   (centre 4.5 mm out) so it is seen whole from anywhere in front of that face.
   No gripper geom collides with anything (contype 0); grasping is simulated kinematically
@@ -80,9 +85,9 @@
       </body>
     </body>
 
-    <!-- arm: Puma-260-class, base beside the table, shoulder 200 mm above the table top -->
-    <body name="puma_base" pos="0.22 -0.30 -0.1302">
-      <geom type="cylinder" size="0.045 0.14" pos="0 0 0.14"/>
+    <!-- arm: Puma-260-class, base beside the table, shoulder 280 mm above the table top -->
+    <body name="puma_base" pos="0.22 -0.30 -0.0502">
+      <geom type="cylinder" size="0.045 0.15" pos="0 0 0.1"/>
       <body name="link1">
         <joint name="j1" axis="0 0 1" range="-3.1416 1.9199"/>
         <inertial pos="0 0 0.25" mass="1.2" diaginertia="0.01 0.01 0.004"/>
@@ -114,24 +119,24 @@
                     <geom name="palm" type="box" size="0.037 0.017 0.025" pos="0 0 0.025"
                           rgba="0.22 0.22 0.24 1"/>
                     <site name="gripper" pos="0 0 0.095" size="0.004"/>
-                    <geom name="led_0" class="led" material="led" pos="0 0.0215 0.015"/>
-                    <geom name="led_1" class="led" material="led" pos="0 -0.0215 0.015"/>
-                    <geom name="led_2" class="led" material="led" pos="0.0415 0 0.012"/>
-                    <geom name="led_3" class="led" material="led" pos="-0.0415 0 0.012"/>
-                    <geom name="led_4" class="led" material="led" pos="0.024 0.0215 0.036"/>
+                    <geom name="led_0" class="led" material="led" pos="-0.012 0.0215 0.042"/>
+                    <geom name="led_1" class="led" material="led" pos="0.012 -0.0215 0.042"/>
+                    <geom name="led_2" class="led" material="led" pos="0.0415 0 0.038"/>
+                    <geom name="led_3" class="led" material="led" pos="-0.0415 0 0.038"/>
+                    <geom name="led_4" class="led" material="led" pos="0.022 0.0215 0.015"/>
                     <body name="finger_a" pos="0.041 0 0.08">
                       <joint name="grip" type="slide" axis="-1 0 0" range="0 0.033" damping="2"
                              armature="0.01"/>
                       <inertial pos="0 0 0" mass="0.03" diaginertia="1e-5 1e-5 1e-5"/>
                       <geom name="finger_a" type="box" size="0.006 0.012 0.03" rgba="0.2 0.2 0.22 1"/>
-                      <geom name="led_5" class="led" material="led" pos="0.0105 0 0.0"/>
+                      <geom name="led_5" class="led" material="led" pos="0.0105 0 0.022"/>
                     </body>
                     <body name="finger_b" pos="-0.041 0 0.08">
                       <joint name="grip_b" type="slide" axis="1 0 0" range="0 0.033" damping="2"
                              armature="0.01"/>
                       <inertial pos="0 0 0" mass="0.03" diaginertia="1e-5 1e-5 1e-5"/>
                       <geom name="finger_b" type="box" size="0.006 0.012 0.03" rgba="0.2 0.2 0.22 1"/>
-                      <geom name="led_6" class="led" material="led" pos="-0.0105 0 0.0"/>
+                      <geom name="led_6" class="led" material="led" pos="-0.0105 0 0.022"/>
                     </body>
                   </body>
                 </body>

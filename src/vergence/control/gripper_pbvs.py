@@ -71,17 +71,28 @@ def gripper_twist(gains: PBVSGains, dd: F64, ds: F64) -> F64:
 
 
 def joint_rates(
-    twist_G: F64, R_WG: F64, J_W: F64, damping: float = 1e-3, blocked: NDArray[np.bool_] | None = None
+    twist_G: F64,
+    R_WG: F64,
+    J_W: F64,
+    damping: float = 1e-3,
+    blocked: NDArray[np.bool_] | None = None,
+    weights: F64 | None = None,
 ) -> F64:
     """Eq. 3 solved for φ̇: the model's world-frame Jacobian ``J_W`` (6, n) of the gripper
     site turned into the gripper frame (``[H_G^R]⁻¹ J``), inverted by damped least squares.
-    ``blocked`` joints (at a limit) get no rate; the others take over their share."""
+    ``blocked`` joints (at a limit) get no rate; the others take over their share. ``weights``
+    (6,) weigh the twist's rows for when the arm cannot do all of it (a joint blocked): a low
+    weight gives that component up first (with every joint free a 6-DoF arm does it all)."""
     Rt = R_WG.T
     J_G = np.vstack([Rt @ J_W[:3], Rt @ J_W[3:]])
+    tw = np.asarray(twist_G, dtype=np.float64)
+    if weights is not None:
+        J_G = weights[:, None] * J_G
+        tw = weights * tw
     if blocked is not None and blocked.any():
         J_G = J_G * (~blocked)[None, :]
     JJt = J_G @ J_G.T
-    return J_G.T @ np.linalg.solve(JJt + damping * np.eye(6), twist_G)
+    return J_G.T @ np.linalg.solve(JJt + damping * np.eye(6), tw)
 
 
 def limit_aware_rates(
@@ -93,15 +104,16 @@ def limit_aware_rates(
     q_max: F64,
     margin: float = 0.08,
     damping: float = 1e-3,
+    weights: F64 | None = None,
 ) -> F64:
     """:func:`joint_rates` that leaves out joints within ``margin`` of a limit and driven
     towards it (so the safety layer never has to brake the servo's motion away), twice."""
     blocked = np.zeros(len(q), dtype=bool)
-    qd = joint_rates(twist_G, R_WG, J_W, damping)
+    qd = joint_rates(twist_G, R_WG, J_W, damping, weights=weights)
     for _ in range(2):
         hit = ((q > q_max - margin) & (qd > 0)) | ((q < q_min + margin) & (qd < 0))
         if not (hit & ~blocked).any():
             break
         blocked |= hit
-        qd = joint_rates(twist_G, R_WG, J_W, damping, blocked)
+        qd = joint_rates(twist_G, R_WG, J_W, damping, blocked, weights)
     return qd

@@ -30,6 +30,7 @@ STUDIES = {
     "lateral": "Lateral frequency response and trackability, pose given (seed 002 Sect. V)",
     "lateral_rmga": "Lateral frequency response with the RM-GA in the loop (not in the seeds)",
     "patient": "Patient robot gazing at a face: rotating face and side-to-side person (seed 003 Sect. 6)",
+    "humanoid": "Humanoid: EKF gripper tracking on a screw, stacking with mis-calibration (seed 004 Sect. 4)",
 }
 
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
@@ -164,4 +165,28 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
     from vergence.experiments.patient import patient_jobs
 
     jobs += [Job("patient", key, c) for key, c in patient_jobs(quick)]
+    jobs.extend(humanoid_jobs(quick))
     return [j for j in jobs if chosen is None or j.study in chosen]
+
+
+#: stacking trials of the full set, each with both loops (seeds 0..N-1: layouts, mis-calibrations)
+HUMANOID_STACK_TRIALS = 20
+
+
+def humanoid_jobs(quick: bool = False) -> list[Job]:
+    """Seed 004: the screw (quick: 2 s of it) and, in the full set, the stacking trials with
+    the EKF loop and the open-loop baseline on the same seeds (quick: none, they take ~40 s of
+    simulation each; ``vergence reproduce --only humanoid`` runs them)."""
+    rec = {"record": {"every": 20, "save_frames": True}}
+    base = {"system": "humanoid", "run": {"frame_rate": 25.0}}
+    screw_s = 2.0 if quick else 7.0
+    jobs = [Job("humanoid", "screw", _merge(
+        base, rec, {"name": "humanoid screw", "run": {"duration": screw_s + 5.0, "seed": 0},
+                    "humanoid": {"task": "screw", "screw_seconds": screw_s}}))]
+    for seed in range(0 if quick else HUMANOID_STACK_TRIALS):
+        for loop in ("ekf", "open_loop"):
+            jobs.append(Job("humanoid", f"stack_{loop}_{seed:03d}", _merge(
+                base, rec, {"name": f"humanoid stack {loop} seed {seed}",
+                            "run": {"duration": 90.0, "seed": seed},
+                            "humanoid": {"task": "stack", "loop": loop, "miscalibrated": True}})))
+    return jobs

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from vergence.config import HumanoidSection, RunConfig
 from vergence.control.safety import SafetyLayer
 from vergence.control.servo import ComputedTorqueServo
-from vergence.errors import ConfigError
+from vergence.errors import ConfigError, ModelError
 from vergence.robots.joints import JointGroup, JointLayout
 from vergence.robots.limits import JointLimits
 from vergence.robots.sim import SimRobot
@@ -70,6 +70,7 @@ BLOCK_RADIUS = 0.022
 BLOCK_HEIGHT = 0.040
 OPEN_GAP = 0.070
 """Finger gap at grip = 0 (m)."""
+#: each LED's outward direction in G (palm faces +y, -y, +x, -x, +y; finger faces +x, -x)
 LED_NORMALS = np.array([[0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [1, 0, 0], [-1, 0, 0.0]])
 FINGERS = ("finger_a", "finger_b")
 PALM_HALF = np.array([0.037, 0.017, 0.025])
@@ -77,7 +78,7 @@ FINGER_HALF = np.array([0.006, 0.012, 0.03])
 #: where the blocks may stand (world x, y) so the arm reaches them from above: an annulus
 #: around the arm's base, inside the table and the head's view
 BASE_XY = (0.22, -0.30)
-REACH = (0.22, 0.34)
+REACH = (0.27, 0.37)
 REGION_X = (0.27, 0.50)
 REGION_Y = (-0.16, 0.06)
 DEFAULT_LAYOUT = {"blue": (0.40, -0.05), "green": (0.33, 0.02), "yellow": (0.30, -0.12)}
@@ -190,7 +191,7 @@ ROBOT = RobotModel(
     reference="head_base",
     cameras=("cam_left", "cam_right"),
     base_body="puma_base",
-    base_pos=(BASE_XY[0], BASE_XY[1], -0.1302),
+    base_pos=(BASE_XY[0], BASE_XY[1], -0.0502),
     edit=_nominal_edit,
 )
 
@@ -395,8 +396,12 @@ class HumanoidScene:
                     self.log.max_penetration[self.held] = float(-dd)
         # gripper geometry against the blocks it does not hold, and the table top (z = 0)
         R, o = T_WG[:3, :3], T_WG[:3, 3]
-        pts = self._gripper_points(R, o)
-        self.log.min_finger_table = min(self.log.min_finger_table, float(pts[:, 2].min()))
+        # closing fingers that meet a block between them push it to the centre: that is the
+        # grasp (judged by _try_grasp); only an open hand or the palm running into one counts
+        pts = self._gripper_points(R, o, fingers=self.gap() >= OPEN_GAP - 0.004)
+        self.log.min_finger_table = min(
+            self.log.min_finger_table, float(self._gripper_points(R, o)[:, 2].min())
+        )
         for b in BLOCKS:
             if b == self.held:
                 continue
@@ -408,7 +413,7 @@ class HumanoidScene:
             if inside.any() and not any(c.endswith(f" {b}") for c in self.log.collisions):
                 self.log.collisions.append(f"t={t:.2f} s: gripper ran into {b}")
 
-    def _gripper_points(self, R: F64, o: F64) -> F64:
+    def _gripper_points(self, R: F64, o: F64, fingers: bool = True) -> F64:
         """Corners and centres of the palm and finger boxes, in the world."""
         s = float(self.world.data.qpos[self.grip_q])
         signs = np.array(
@@ -419,7 +424,7 @@ class HumanoidScene:
             (np.array([0.041 - s, 0.0, -0.015]), FINGER_HALF),
             (np.array([-0.041 + s, 0.0, -0.015]), FINGER_HALF),
         ]
-        pts = np.vstack([c + signs * h for c, h in boxes])
+        pts = np.vstack([c + signs * h for c, h in (boxes if fingers else boxes[:1])])
         return pts @ R.T + o
 
     def outcome(self) -> dict[str, Any]:
@@ -453,8 +458,43 @@ class HumanoidScene:
 
 
 # --- layouts and start postures ---------------------------------------------------------------
-def random_layout(rng: np.random.Generator, min_sep: float = 0.085) -> dict[str, tuple[float, float]]:
-    """Three block positions (world x, y) in the reachable region, ``min_sep`` apart."""
+#: heights of the grasp centre (world z, m) the stacking needs above a block's place: grasp,
+#: approach, lift, and carrying/placing onto one or two blocks
+TASK_HEIGHTS = (0.026, 0.086, 0.146, 0.126, 0.166)
+#: the least distance (rad) from every joint limit the nominal arm keeps at those poses
+REACH_MARGIN = 0.35
+#: the least elbow bend (rad) there: a true arm 5 % shorter, its base turned 5°, must still reach
+ELBOW_BENT = 1.0
+
+
+def reachable(world: SimWorld, x: float, y: float, margin: float = REACH_MARGIN) -> bool:
+    """Can the nominal arm grasp from above at (x, y) at every task height, ``margin`` rad from
+    all joint limits (the controller has no redundancy to steer around a limit) and with the
+    elbow bent by ``ELBOW_BENT`` or more (a shorter true arm must still reach)?"""
+    lo, hi = world.joint_range[:6, 0], world.joint_range[:6, 1]
+    yaw = np.deg2rad(225.0)
+    xg = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    z = np.array([0.0, 0.0, -1.0])
+    R = np.column_stack([xg, np.cross(z, xg), z])
+    q = np.zeros(LAYOUT.n)
+    q[:6] = (0.95, -0.67, -1.42, 0.0, 0.82, 0.16)
+    for h in TASK_HEIGHTS:
+        try:
+            q = solve_hand_ik(world, make_T(R, [x, y, h]), q, site="gripper", group="arm", iters=150)
+        except ModelError:
+            return False
+        if min(float((q[:6] - lo).min()), float((hi - q[:6]).min())) < margin:
+            return False
+        if abs(float(q[2])) < ELBOW_BENT:  # near the stretched-arm singularity
+            return False
+    return True
+
+
+def random_layout(
+    rng: np.random.Generator, min_sep: float = 0.085, world: SimWorld | None = None
+) -> dict[str, tuple[float, float]]:
+    """Three block positions (world x, y) in the reachable region, ``min_sep`` apart; with
+    ``world`` (the nominal model) each must pass :func:`reachable`."""
     for _ in range(1000):
         pts: list[tuple[float, float]] = []
         while len(pts) < 3:
@@ -462,25 +502,33 @@ def random_layout(rng: np.random.Generator, min_sep: float = 0.085) -> dict[str,
             r = float(np.hypot(x - BASE_XY[0], y - BASE_XY[1]))
             if not REACH[0] <= r <= REACH[1]:
                 continue
-            if all(np.hypot(x - a, y - b) >= min_sep for a, b in pts):
-                pts.append((float(x), float(y)))
+            if not all(np.hypot(x - a, y - b) >= min_sep for a, b in pts):
+                continue
+            if world is not None and not reachable(world, float(x), float(y)):
+                continue
+            pts.append((float(x), float(y)))
         return dict(zip(BLOCKS, pts, strict=True))
     raise ConfigError("could not draw a block layout")  # pragma: no cover
 
 
 def screw_start_pose() -> F64:
     """The screw's start (world): z_G along -x_B (+y world), x_G turned +70° from y_B towards
-    z_B, so 7 s at 0.35 rad/s end at -70° (clear of the Euler singularity at ±90°)."""
+    z_B, so 7 s at 0.35 rad/s end at -70° (clear of the Euler singularity at ±90°); 315 mm of
+    travel to the left stays inside the arm's reach and joint ranges."""
     g = np.deg2rad(70.0)
     z = np.array([0.0, 1.0, 0.0])
     x = np.array([np.sin(g), 0.0, -np.cos(g)])
-    return make_T(np.column_stack([x, np.cross(z, x), z]), [0.34, -0.19, 0.22])
+    return make_T(np.column_stack([x, np.cross(z, x), z]), [0.44, -0.14, 0.24])
+
+
+SCREW_GUESS = np.array([0.007, -0.808, -1.976, -4.706, 1.568, -3.961])
+"""An IK solution of the screw's start that keeps 0.5 rad from every limit over the screw."""
 
 
 #: stacking's start: the gripper raised level with the head above the table (0.5 m away, out
 #: of the head's view of the table), pointing forward and turned about 70° from the grasp's
 #: approach and 90° in yaw (the large initial pose error)
-STACK_START = np.array([0.7, -1.2, -0.8, 0.0, 0.9, 1.5])
+STACK_START = np.array([0.7, -0.9, -0.9, 0.0, 0.9, 1.5])
 
 
 def start_q(world: SimWorld, task: str) -> F64:
@@ -489,7 +537,7 @@ def start_q(world: SimWorld, task: str) -> F64:
     if task != "screw":
         q[LAYOUT.slice("arm")] = STACK_START
         return q
-    q[LAYOUT.slice("arm")] = np.array([1.2, -0.6, -1.2, 0.0, 0.6, 0.0])
+    q[LAYOUT.slice("arm")] = SCREW_GUESS
     return solve_hand_ik(world, screw_start_pose(), q, site="gripper", group="arm", iters=400)
 
 
@@ -517,7 +565,9 @@ def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
     )
     # blocks
     seed = cfg.run.seed if hs.layout_seed is None else hs.layout_seed
-    layout = DEFAULT_LAYOUT if seed == -1 else random_layout(np.random.default_rng(10_000 + seed))
+    layout = (
+        DEFAULT_LAYOUT if seed == -1 else random_layout(np.random.default_rng(10_000 + seed), world=nominal)
+    )
     scene = HumanoidScene(world)
     for b, (x, y) in layout.items():
         scene.set_block(b, make_T(np.eye(3), [x, y, BLOCK_HEIGHT / 2 + 1e-4]))

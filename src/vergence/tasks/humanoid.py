@@ -15,8 +15,8 @@ The rates are held until the next frame (the seed's controller runs at frame rat
 
 Look-then-move (Sect. 2.1): a target is measured when seen and kept in B; while it is out of
 view the stored position drives the errors and only the gripper is tracked; every later
-sighting replaces it (a spot partly hidden, smaller than 70 % of its largest sighting, is not
-used).
+sighting replaces it (a spot partly hidden, its blob under 75 % of a whole disc at that
+depth and viewing angle, is not used: its centroid, and so its disparity, is biased).
 
 Two loops (``humanoid.loop``):
 
@@ -30,7 +30,7 @@ Tasks (``humanoid.task``):
 
 * ``stack``: for (blue → green) then (yellow → blue): reach above the block's top spot, descend,
   grasp (the top spot at ``r^G`` = 14 mm behind the grasp centre), lift, turn the block so its
-  bottom spot faces the cameras and measure that spot in G, carry it above the destination's
+  bottom spot faces the cameras and measure that spot in G, turn it back, carry it above the destination's
   top spot, lower until the bottom spot is 5 mm above it, release, retreat.
 * ``screw``: ρ̇^G = (0, 0, 45 mm/s, 0, 0, 0.35 rad/s) for 7 s (Fig. 5), head tracking the gripper.
 * ``hold``: keep the arm still and look at the gripper (tests).
@@ -60,7 +60,7 @@ from vergence.robots.protocols import JointCommand, JointState
 from vergence.sim.world import SimWorld
 from vergence.spatial import inv_T
 from vergence.vision.gripper_tracker import GripperEstimate
-from vergence.vision.points import StereoModel
+from vergence.vision.points import H_CB, StereoModel
 
 F64 = NDArray[np.float64]
 
@@ -78,11 +78,12 @@ PRE = 0.06
 """Approach height above a grasp or a placement (m)."""
 LIFT = 0.12
 """Lift after a grasp, before the block is turned (m)."""
+EXAMINE_IN = 0.08
+"""How much nearer the head (horizontally) the block is turned and examined (m)."""
 CLEARANCE = 0.005
 """Height of the bottom spot above the destination spot at release (m)."""
 SCREW_V = 0.045
 SCREW_W = 0.35
-SCREW_T = 7.0
 
 
 def top_down_B(yaw_deg: float = 45.0) -> F64:
@@ -115,6 +116,10 @@ def examine_orientation(p_B: F64, R: F64 = R_TOP_DOWN, view_deg: float = EXAMINE
 
 
 UP_B = np.array([0.0, -1.0, 0.0])
+SPOT_RADIUS = 0.008
+"""The blocks' spots (m): part of the object model the controller knows."""
+SPOT_FILL = 0.75
+"""A spot sighting counts if its blob is at least this share of a whole disc."""
 
 
 class ArmModel:
@@ -174,6 +179,8 @@ class TaskState:
 
 
 PAIRS = (("blue", "green"), ("yellow", "blue"))
+YAW_LAST = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 0.05])
+"""Row weights of the gripper twist (v, ω in G): the yaw about z_G goes first."""
 PHASE_TIMEOUT = 15.0
 
 
@@ -209,6 +216,8 @@ class HumanoidController:
         self.screw_window: tuple[float, float] | None = None
         self.dt_frame = 1.0 / frame_rate
         self.t = 0.0
+        self.t_valid = 0.0
+        """Last time the gripper estimate was usable."""
 
     # --- Controller protocol ---------------------------------------------------------------
     def observe(self, obs: Observation | None, state: JointState) -> None:
@@ -216,7 +225,7 @@ class HumanoidController:
         self.arm.set(state)
         est = obs.estimate if obs is not None else None
         if isinstance(est, GripperEstimate):
-            self._spots(est)
+            self._spots(est, state)
         if self.loop == "open_loop":
             self.T_BG = self.arm.T_BG()
         else:
@@ -262,17 +271,26 @@ class HumanoidController:
         return out
 
     # --- pieces ------------------------------------------------------------------------------
-    def _spots(self, est: GripperEstimate) -> None:
+    def _spots(self, est: GripperEstimate, state: JointState) -> None:
         if self.loop == "open_loop" and self.st.phase != "look":
             return  # look once
+        a, b = (float(v) for v in state.q[self.sl_head])
+        R_BC = H_CB(a, b)
         for name, sp in est.spots.items():
             if name == self.held:
                 continue
-            area = float(sp.area)
-            old = self.store.get(name)
-            if old is not None and area < 0.7 * old.area and self.t - old.t < 5.0:
-                continue  # partly hidden
-            self.store[name] = Spot(sp.p_B.copy(), max(area, 0.0 if old is None else 0.9 * old.area), self.t)
+            # a spot partly hidden (by the gripper) has a biased centroid, and a pixel of
+            # disparity is ~1 cm of depth: use only sightings of (nearly) the whole disc
+            if sp.area < SPOT_FILL * self._spot_area(sp.p_B, R_BC):
+                continue
+            self.store[name] = Spot(sp.p_B.copy(), float(sp.area), self.t)
+
+    def _spot_area(self, p_B: F64, R_BC: F64) -> float:
+        """Pixels of a whole top spot (a disc facing up) seen at ``p_B``: π (f r / z)² cos."""
+        z = float((R_BC.T @ p_B)[2])
+        cos = abs(float(UP_B @ (-p_B))) / float(np.linalg.norm(p_B))
+        r = self.stereo.f * SPOT_RADIUS / max(z, 1e-3)
+        return float(np.pi * r * r * cos)
 
     def _arm_rates(self, state: JointState) -> None:
         qd = np.zeros(self.sl_arm.stop - self.sl_arm.start)
@@ -297,6 +315,9 @@ class HumanoidController:
                 lim[:, 0],
                 lim[:, 1],
                 damping=self.gains.damping,
+                # the blocks are cylinders: the turn about the approach axis z_G matters least,
+                # so it is given up first when a joint at its limit leaves the arm 5 DoF
+                weights=None if self.twist is not None else YAW_LAST,
             )
             # keep the commanded joint speeds in proportion inside 80 % of the limits
             lim = 0.8 * np.array([1.5, 1.5, 1.5, 3.0, 3.0, 3.0])
@@ -343,7 +364,7 @@ class HumanoidController:
             return False
         g = self.goal
         dd = float(np.linalg.norm(position_error(self.T_BG, g.p_B, g.r_G)))
-        ds = float(np.linalg.norm(orientation_error(self.T_BG[:3, :3], g.R_B)))
+        ds = float(np.linalg.norm(orientation_error(self.T_BG[:3, :3], g.R_B)[:2]))  # yaw: free
         self.st.settle = self.st.settle + 1 if (dd < pos and ds < ang) else 0
         return self.st.settle >= frames
 
@@ -360,9 +381,9 @@ class HumanoidController:
         elif st.phase == "settle":
             if self._elapsed() >= 0.5:
                 self._phase("screw")
-                self.screw_window = (self.t, self.t + SCREW_T)
+                self.screw_window = (self.t, self.t + self.hs.screw_seconds)
         elif st.phase == "screw":
-            if self._elapsed() >= SCREW_T:
+            if self._elapsed() >= self.hs.screw_seconds:
                 self._phase("done")
                 self.finished = True
                 return
@@ -396,9 +417,9 @@ class HumanoidController:
                 self._fail("the gripper's LEDs were not found (EKF start-up)")
             return
         if self.T_BG is None:
-            # tracking dropped out: hold still, look where the gripper was
-            self.gaze_B = self.gaze_B if self.gaze_B is not None else self.arm.T_BG()[:3, 3]
+            self._recover()
             return
+        self.t_valid = self.t
         block, dest = PAIRS[st.pair]
         g_pos = self.T_BG[:3, 3]
         if st.phase in ("reach", "descend"):
@@ -423,6 +444,10 @@ class HumanoidController:
             self._look_at_gripper()
             if self._converged(0.005, 0.05):
                 self._phase("examine" if self.loop == "ekf" else "carry")
+                # turning the block towards the head swings the wrist away from it: examine
+                # the block EXAMINE_IN nearer the head so the arm stays inside its reach
+                toward = -np.array([g_pos[0], 0.0, g_pos[2]])
+                st.hold_B = st.hold_B + EXAMINE_IN * toward / np.linalg.norm(toward)
                 if self.loop != "ekf":
                     st.bottom_G = BOTTOM_NOMINAL.copy()
         elif st.phase == "examine":
@@ -445,9 +470,17 @@ class HumanoidController:
                     st.log.append(
                         f"t={self.t:.2f} s: {block} bottom spot in G {np.round(b * 1e3, 1).tolist()} mm"
                     )
-                    self._phase("carry")
+                    self._phase("unturn")
             elif self._elapsed() > 6.0:
                 self._fail(f"{block}'s bottom spot not seen in the gripper (block not grasped?)")
+        elif st.phase == "unturn":
+            # turn the block back upright where it was examined, before carrying it (turning
+            # while moving sweeps the hanging block through whatever is near)
+            assert st.hold_B is not None
+            self.goal = Goal(st.hold_B, np.zeros(3), R_TOP_DOWN)
+            self._look_at_gripper()
+            if self._converged(0.008, 0.06, 2):
+                self._phase("carry")
         elif st.phase in ("carry", "place"):
             assert st.bottom_G is not None
             if dest not in self.store:
@@ -476,13 +509,30 @@ class HumanoidController:
             assert st.hold_B is not None
             self.goal = Goal(st.hold_B, np.zeros(3), R_TOP_DOWN)
             self._look_at_gripper()
-            if self._converged(0.006, 0.06):
+            # the hand is open and rising: clear of the block once it is well up, even if the
+            # last millimetres of the retreat are out of the arm's reach
+            if self._converged(0.006, 0.06) or (self._elapsed() > 4.0 and self.err[0] < 0.03):
                 if st.pair + 1 < len(PAIRS):
                     st.pair += 1
                     self._phase("reach")
                 else:
                     self._phase("done")
                     self.finished = True
+
+    def _recover(self) -> None:
+        """The EKF lost the gripper (its LEDs turned away, or the pose ran ahead of the
+        filter): hold still for a second while the tracker flashes the LEDs again; if that
+        does not bring it back, turn the gripper on the arm's model (no vision) in place
+        towards the grasping orientation, whose LED faces look at the head, then hold still
+        again so a flashing round sees a still gripper."""
+        T = self.arm.T_BG()
+        self.gaze_B = T[:3, 3]
+        lost_for = self.t - self.t_valid
+        if lost_for > 1.0 and (lost_for % 3.0) < 1.5:
+            self.T_BG = T
+            self.goal = Goal(T[:3, 3], np.zeros(3), R_TOP_DOWN)
+            if self.st.log and not self.st.log[-1].endswith("recovering"):
+                self.st.log.append(f"t={self.t:.2f} s: gripper lost, turning it on the model: recovering")
 
     def _gaze_pair(self, g_pos: F64, target: F64) -> None:
         """The gripper alone while far from the target, their midpoint when near (both in view)."""

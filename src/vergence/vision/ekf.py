@@ -86,7 +86,7 @@ class EKFNoise:
     """σ of the linear velocity change per frame (m/s)."""
     rate: float = 0.1
     """σ of the Euler-rate change per frame (rad/s)."""
-    pixel: float = 0.3
+    pixel: float = 0.5
     """σ of a feature's centroid (px), propagated through eq. 8 into R."""
 
 

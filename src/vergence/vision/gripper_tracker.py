@@ -136,7 +136,7 @@ class GripperTracker:
         gate: float = 9.0,
         init_tol: float = 0.010,
         lost_frames: int = 6,
-        min_fill: float = 0.6,
+        min_fill: float = 0.75,
     ) -> None:
         self.model = model
         self.leds = leds
@@ -314,9 +314,12 @@ class GripperTracker:
         cands: list[tuple[float, int, Blob]] = []
         for i in np.flatnonzero(facing):
             u, v = uv[i]
-            for b in find_blobs(hsv, LED_FILTER, float(u), float(v), self.window):
+            # after frames with too few matches the windows and the gate widen (the pose may
+            # have run ahead of the constant-velocity prediction), up to 3x
+            grow = 1.0 + min(self._lost, 2)
+            for b in find_blobs(hsv, LED_FILTER, float(u), float(v), int(self.window * grow)):
                 dd = float(np.hypot(b.u - u, b.v - v))
-                if dd <= self.gate and b.area >= min_area[i]:
+                if dd <= self.gate * grow and b.area >= min_area[i]:
                     cands.append((dd, int(i), b))
         cands.sort(key=lambda c: c[0])
         out: dict[int, Blob] = {}

@@ -190,3 +190,25 @@ def test_stacking_verdict_needs_truth_and_a_finished_task() -> None:
     assert judge({**ok, "controller_done": False, "phase": "carry"}, 90)[0] is False
     bad = judge({**ok, "stacked": False, "problems": ["blue not on green (offset 30 mm)"]}, 90)
     assert bad[0] is False and "blue not on green" in bad[1]
+
+
+def test_reproduce_quick_humanoid_section_and_summary_keys(tmp_path) -> None:
+    """`vergence reproduce --quick --only humanoid`: the screw's figures in the report and in
+    summary.json; the stacking keys are there (null: the quick set runs no stacking trial)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from vergence.cli import app
+
+    runs, report = tmp_path / "runs", tmp_path / "report"
+    res = CliRunner().invoke(app, ["reproduce", "--quick", "--only", "humanoid", "--runs", str(runs),
+                                   "--report", str(report), "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    md = (report / "README.md").read_text()
+    assert "Screw trajectory" in md and "about 2 mm" in md and "Not run in the quick set" in md
+    s = json.loads((report / "summary.json").read_text())
+    assert 0 < s["humanoid.screw.pos_rms_mm"] < 2.0 and 0 < s["humanoid.screw.ori_rms_rad"] < 0.05
+    assert s["humanoid.stacking.trials"] == 0 and s["humanoid.stacking.successes"] is None
+    assert "humanoid.stacking.open_loop_successes" in s
+    assert (report / "humanoid_screw.png").stat().st_size > 5000

@@ -109,7 +109,9 @@ def _profile(rf: RunFile, outcome: dict[str, Any], path: Path) -> float:
     fig, ax = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     ax[0].plot(t, e, lw=1)
     ax[0].set_ylabel("EKF error (mm)")
-    ax[0].set_title("gripper position: EKF estimate against the truth (mis-calibrated model)")
+    ax[0].set_title("gripper position, EKF estimate against the truth (absolute: with a mis-calibrated\n"
+                    "camera model it carries the scale error, which the servo's relative errors cancel)",
+                    fontsize=9)
     ax[1].plot(t, true[:, 2] * 1e3, lw=1, label="truth")
     ax[1].plot(t, est[:, 2] * 1e3, lw=1, ls="--", label="estimate")
     ax[1].set_ylabel("gripper height (mm)")

@@ -454,7 +454,9 @@ class HumanoidController:
             assert st.hold_B is not None
             self.goal = Goal(st.hold_B, np.zeros(3), examine_orientation(st.hold_B))
             self._look_at_gripper()
-            if self._converged(0.006, 0.05, 2) and isinstance(est, GripperEstimate):
+            if self._converged(0.006 if self._elapsed() < 3.0 else 0.025, 0.05, 2) and isinstance(
+                est, GripperEstimate
+            ):
                 sp = est.spots.get(block)
                 if sp is not None:
                     st.samples.append(inv_T(self.T_BG)[:3, :3] @ (sp.p_B - g_pos))
@@ -479,7 +481,9 @@ class HumanoidController:
             assert st.hold_B is not None
             self.goal = Goal(st.hold_B, np.zeros(3), R_TOP_DOWN)
             self._look_at_gripper()
-            if self._converged(0.008, 0.06, 2):
+            # the turn matters here, not the last millimetres of the place (a joint limit near
+            # the head may hold them back; the carry moves away from it)
+            if self._converged(0.008 if self._elapsed() < 3.0 else 0.025, 0.06, 2):
                 self._phase("carry")
         elif st.phase in ("carry", "place"):
             assert st.bottom_G is not None

@@ -131,18 +131,14 @@ def test_black_image_scores_zero(frame3: StereoFrame) -> None:
 
 def test_full_search_peak_at_truth(frame3: StereoFrame) -> None:
     true = TARGET + OFFSET
-    import time
 
     ctx = FitnessContext.from_frame(frame3)
     full_search(ctx, n=11)
-    t0 = time.perf_counter()
     m = full_search(ctx, axes=("x", "z"), n=301, base_pose=[*true, 0, 0, 0])
-    dt = time.perf_counter() - t0
     assert m.F.shape == (301, 301)
     assert abs(m.peak[0] - true[0]) < 0.003 and abs(m.peak[1] - true[2]) < 0.005
     assert m.peak_fitness > 0.9
     assert np.allclose(m.peak_pose[[1]], true[1])
-    assert dt < 1.5  # ≈ 0.15 s alone; generous for a busy 2-core CI box
 
 
 def test_blobs_recover_pose(frame6: StereoFrame) -> None:

@@ -152,8 +152,11 @@ def test_patient_config_errors_are_clear(tmp_path) -> None:
         config_from_dict({"system": "patient", "patient": {"distance": -1.0}})
     with pytest.raises(ConfigError, match="face"):
         build_system(config_from_dict({"system": "patient", "tracker": {"kind": "blobs"}}))
-    # run files of the PA-10 keep their old config text; patient ones carry [patient]
+    # run files of the PA-10 keep their old config text; patient ones carry [patient], and a
+    # system's own section appears only in its own runs' files
     assert "[patient]" not in config_to_toml(config_from_dict({}))
+    assert "[humanoid]" not in config_to_toml(config_from_dict({}))
+    assert "[humanoid]" not in config_to_toml(config_from_dict({"system": "patient"}))
     text = config_to_toml(config_from_dict(_cfg(motion="rotating", period=40.0)))
     p = tmp_path / "c.toml"
     p.write_text(text)

@@ -294,13 +294,17 @@ def load_config(path: str | Path) -> RunConfig:
     return config_from_dict(data, str(p))
 
 
+#: config sections that belong to one system (named as the system) and mean nothing to others
+SYSTEM_SECTIONS = ("patient", "humanoid")
+
+
 def config_to_toml(cfg: RunConfig) -> str:
     """Serialise (for the run file and for users copying a config)."""
     out: list[str] = [f"name = {_toml_value(cfg.name)}", f"system = {_toml_value(cfg.system)}"]
     for section, model in cfg.model_dump(mode="json").items():
         if not isinstance(model, dict):
             continue
-        if section == "patient" and cfg.system != "patient":
+        if section in SYSTEM_SECTIONS and cfg.system != section:
             continue  # a system's own section only in its own runs' files
         out.append(f"\n[{section}]")
         for k, v in model.items():

@@ -159,7 +159,9 @@ def test_ray_reproduction_gives_the_local_run_files_and_tables(ray_head, tmp_pat
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
 
     files = sorted(f.relative_to(local / "runs") for f in (local / "runs").rglob("*.h5"))
-    assert len(files) == 9
+    from vergence.experiments.studies import plan
+
+    assert len(files) == len(plan(quick=True))
     assert sorted(f.relative_to(remote / "runs") for f in (remote / "runs").rglob("*")
                   if f.is_file()) == files  # no temporary or partial files left behind
     for rel in files:

@@ -7,6 +7,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from vergence.analysis.frequency import tracking_errors
@@ -26,18 +27,26 @@ def _rows(md: str, first_cell: str) -> list[list[str]]:
     return out
 
 
-def test_quick_reproduction_report_is_computed_from_run_files(tmp_path):
-    runs, report = tmp_path / "runs", tmp_path / "report"
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    """One ``vergence reproduce --quick`` for the tests of this module: (runs, report)."""
+    tmp = tmp_path_factory.mktemp("quick")
+    runs, report = tmp / "runs", tmp / "report"
     res = CliRunner().invoke(app, ["reproduce", "--quick", "--runs", str(runs),
                                    "--report", str(report), "--workers", "2"])
     assert res.exit_code == 0, res.output
+    return runs, report
+
+
+def test_quick_reproduction_report_is_computed_from_run_files(quick):
+    runs, report = quick
     md = (report / "README.md").read_text()
     for section in ("## 1.", "## 2.", "## 3.", "## 4."):
         assert section in md
     for png in ("longitudinal_w1.256.png", "fullsearch_maps_w0.618.png", "lateral_curves.png"):
         assert (report / png).stat().st_size > 5000
     # every table cell that should be a number is one
-    long_rows = _rows(md, "1.256")
+    long_rows = [r for r in _rows(md, "1.256") if len(r) == 11]  # study 1's table
     assert len(long_rows) == 2
     for r in long_rows:
         for cell in r[2:]:
@@ -60,7 +69,8 @@ def test_quick_reproduction_report_is_computed_from_run_files(tmp_path):
                 "patient.rotating.T30.fitness_mean", "patient.rotating.T40.fitness_mean"):
         assert isinstance(summary[key], float)
     # the full-search table has six of our rows with fitness values in [0, 1]
-    ours = [ln for ln in md.splitlines() if re.match(r"\| \([A-F]\) ", ln)]
+    sec2 = md[md.index("## 2."):md.index("## 3.")]
+    ours = [ln for ln in sec2.splitlines() if re.match(r"\| \([A-F]\) ", ln)]
     assert len(ours) == 6
     for ln in ours:
         f1, f2 = (float(c) for c in ln.strip("|").split("|")[1:3])
@@ -70,7 +80,8 @@ def test_quick_reproduction_report_is_computed_from_run_files(tmp_path):
     assert lat["eye_vergence"][3] == "no" and lat["fixed"][3] == "yes"
     # a second call reuses every run
     res2 = CliRunner().invoke(app, ["reproduce", "--quick", "--runs", str(runs),
-                                    "--report", str(report), "--only", "lateral"])
+                                    "--report", str(report.parent / "report_lateral"),
+                                    "--only", "lateral"])
     assert res2.exit_code == 0
     assert "reused 4 finished run(s)" in res2.output
 
@@ -79,3 +90,56 @@ def test_unknown_study_is_a_clear_error(tmp_path):
     res = CliRunner().invoke(app, ["reproduce", "--only", "nope", "--runs", str(tmp_path)])
     assert res.exit_code == 2
     assert "unknown study" in res.output
+
+
+def test_every_summary_figure_comes_from_the_run_files(quick, tmp_path):
+    """summary.json holds nothing but what the run files give: rebuilt from a copy of the run
+    files alone it is the same; swapping two runs' files swaps their figures; the issue-10
+    figures recomputed here straight from the run files agree."""
+    import math
+    import shutil
+
+    from vergence.analysis.identify import measure_dz
+    from vergence.analysis.report import build_report
+
+    runs, report = quick
+    summary = json.loads((report / "summary.json").read_text())
+    jobs = plan(quick=True)
+    studies = {j.study for j in jobs}
+    for key in summary:  # every key belongs to a study that has run files
+        assert any(key.startswith(s.split("_")[0]) or key.startswith("identified.") for s in studies), key
+    copy = tmp_path / "runs"
+    shutil.copytree(runs, copy)
+    build_report(copy, jobs, tmp_path / "again", {})
+    assert json.loads((tmp_path / "again" / "summary.json").read_text()) == summary
+    # swap the lens study's fixed and eye-vergence runs: their figures swap
+    lens = {j.head: j for j in jobs if j.study == "longitudinal_lens"
+            and not j.config["camera"]["lens_known"]}
+    a, b = job_path(copy, lens["fixed"]), job_path(copy, lens["eye_vergence"])
+    tmp = a.with_suffix(".tmp")
+    a.rename(tmp)
+    b.rename(a)
+    tmp.rename(b)
+    build_report(copy, jobs, tmp_path / "swapped", {})
+    sw = json.loads((tmp_path / "swapped" / "summary.json").read_text())
+    assert sw["longitudinal.lens.fixed_err_rms_mm"] == summary["longitudinal.lens.eye_err_rms_mm"]
+    assert sw["longitudinal.lens.eye_err_rms_mm"] == summary["longitudinal.lens.fixed_err_rms_mm"]
+    # recomputed from the run files
+    jf = lens["fixed"]
+    rf = RunFile(job_path(runs, jf))
+    dur = jf.config["run"]["duration"]
+    periods = dur * jf.omega / (2 * np.pi)
+    t0 = min(0.5, periods - 0.55) * 2 * np.pi / jf.omega
+    fixed_rms = tracking_errors(rf, 0, t0)["estimate_rms"] * 1e3
+    assert summary["longitudinal.lens.fixed_err_rms_mm"] == pytest.approx(fixed_rms, rel=1e-12)
+    jz = next(j for j in jobs if j.study == "fullsearch_xz")
+    rz = RunFile(job_path(runs, jz))
+    dz = measure_dz(rz, jz.omega, min(1.0, jz.config["run"]["duration"] * jz.omega / (2 * np.pi) - 0.55))
+    assert summary["identified.dz_mm"] == pytest.approx(dz.amplitude * 1e3, rel=1e-12)
+    assert summary["fullsearch_xz.w0.618.rows"] == sum(1 for k in rz.images if k.endswith("_left")
+                                                       and k.startswith("snap"))
+    for head in ("fixed", "eye_vergence"):
+        jl = [j for j in jobs if j.study == "lateral_identified" and j.head == head]
+        lost = [j.omega for j in jl if RunFile(job_path(runs, j)).tick["in_view"].min() < 1.0]
+        got = summary[f"lateral.identified.{head}.lost_at_rad_s"]
+        assert (got is None and not lost) or math.isclose(got, min(lost))

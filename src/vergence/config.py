@@ -50,6 +50,9 @@ class SceneSection(_M):
     height: int = Field(480, ge=32, le=4096)
     antialias_samples: int = Field(0, ge=0, le=16, description="MSAA samples (0 = fastest)")
     floor: bool = Field(False, description="grey floor plane (costs ~25% render time)")
+    marker_scale: float = Field(
+        1.0, gt=0.1, le=3.0, description="the 3-ball marker scaled about its origin (ball "
+        "offsets and radii); other than 1 only with tracker.kind = 'oracle'")
     distractors: list[tuple[float, float, float, float, float, float]] = Field(
         default_factory=list,
         description="extra coloured boxes: [x, y, z, r, g, b] (world, m; colour 0..1)",
@@ -126,6 +129,10 @@ class TrackerSection(_M):
     follow: bool = Field(
         True, description="RM-GA: the search window follows the target (false: fixed, as in "
         "the seeds)")
+    seed_faithful: bool = Field(
+        False, description="RM-GA: the seeds' pure GA (RMGAConfig.seed_faithful: no "
+        "refinement, proposals or restarts, fixed window, F >= 0.1); overrides refine, "
+        "validity and follow")
     ranges: dict[Literal["x", "y", "z", "e1", "e2", "e3"], tuple[float, float]] = Field(
         default_factory=dict,
         description="RM-GA search window [lo, hi] per pose parameter in the hand frame (m, "
@@ -141,6 +148,9 @@ class TrackerSection(_M):
 
 
 class ControlSection(_M):
+    profile: Literal["default", "identified"] = Field(
+        "default", description="named gain set (vergence.control.profile): 'identified' = "
+        "K_Pp fitted to seed 000 Fig. 10; explicit gains below still win")
     desired_relation: list[float] = Field(
         default_factory=lambda: [0.0, -0.100, 0.545, 0.0, 0.0, 0.0],
         description="Ed ψ_M: [x, y, z, ε1, ε2, ε3] (seed 001 eq. 24)",
@@ -154,6 +164,21 @@ class ControlSection(_M):
     eye_kd: float = Field(0.0, ge=0, le=50)
     eye_qd_max: float = Field(3.0, gt=0, le=6.3)
     fitness_threshold: float = Field(0.1, ge=0, le=1)
+    law: Literal["velocity", "seed002"] = Field(
+        "velocity", description="'velocity': seeds 000/001 (velocity commands); 'seed002': "
+        "acceleration-level hand and eyes with MFF, computed torque (vergence.control.seed002; "
+        "needs robot.servo = 'computed_torque')")
+    accel_kp_pos: float = Field(16.0, ge=0, le=1e4, description="seed002 hand K_P (s⁻², also orientation)")
+    accel_kd_pos: float = Field(8.0, ge=0, le=1e3, description="seed002 hand K_D (s⁻¹, also orientation)")
+    accel_eye_kp: float = Field(400.0, ge=0, le=1e5, description="seed002 eye K_P (s⁻²)")
+    accel_eye_kd: float = Field(40.0, ge=0, le=1e3, description="seed002 eye K_D (s⁻¹)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _profile(cls, data: object) -> object:
+        from vergence.control.profile import apply_profile
+
+        return apply_profile(data) if isinstance(data, dict) else data
 
     @field_validator("desired_relation")
     @classmethod
@@ -227,6 +252,60 @@ class PatientSection(_M):
                             description="camera command limit per 33 ms frame (rad)")
     servo_omega: float = Field(40.0, gt=1, le=400, description="eq. 14 servo bandwidth (rad/s)")
 
+class CameraSection(_M):
+    """Camera realism (:mod:`vergence.sim.optics`, applied by
+    :mod:`vergence.sim.realistic_source`): what a real camera does that the pinhole render
+    does not. Every effect is off by default; with all off the images are the plain renders."""
+
+    dist: list[float] = Field(
+        default_factory=list,
+        description="lens distortion of the true cameras, OpenCV's (k1, k2, p1, p2, k3); "
+        "missing ones are 0 ([] = ideal pinhole)")
+    lens_known: bool = Field(
+        False, description="the tracker's rig carries the true lens (dist) instead of a "
+        "pinhole model (false: as in the seeds)")
+    noise: bool = Field(False, description="sensor shot + read noise, then 8-bit quantisation")
+    full_well_e: float = Field(10_000.0, gt=0, le=1e7)
+    read_noise_e: float = Field(12.0, ge=0, le=1e4)
+    defocus_f_number: float | None = Field(
+        None, gt=0, le=64, description="thin-lens defocus by the target's depth (None = off)")
+    defocus_focal_length_m: float = Field(4.2e-3, gt=0, le=0.5)
+    focus_distance_m: float = Field(0.545, gt=0.01, le=100)
+    exposure_s: float | None = Field(
+        None, gt=0, le=0.1, description="motion blur: shutter open this long before each frame "
+        "(None = instantaneous)")
+    subframes: int = Field(4, ge=1, le=64, description="renders averaged over the exposure")
+    focal_error_sigma: float = Field(
+        0.0, ge=0, le=0.2, description="tracker's fx, fy relative error (1 σ)")
+    principal_point_sigma_px: float = Field(0.0, ge=0, le=50)
+    rotation_sigma_rad: float = Field(
+        0.0, ge=0, le=0.2, description="camera mount rotation error (1 σ per axis)")
+    translation_sigma_m: float = Field(0.0, ge=0, le=0.05)
+    calibration_seed: int = Field(
+        0, description="draws the calibration error (constant over a run)")
+
+    @field_validator("dist")
+    @classmethod
+    def _dist(cls, v: list[float]) -> list[float]:
+        if len(v) > 5:
+            raise ValueError("takes up to five numbers (k1, k2, p1, p2, k3)")
+        return v
+
+    @property
+    def distorts(self) -> bool:
+        return any(d != 0 for d in self.dist)
+
+    @property
+    def calibration_error(self) -> bool:
+        return any(x > 0 for x in (self.focal_error_sigma, self.principal_point_sigma_px,
+                                   self.rotation_sigma_rad, self.translation_sigma_m))
+
+    @property
+    def enabled(self) -> bool:
+        """Any effect on (images or the tracker's rig differ from the plain render's)."""
+        return (self.distorts or self.noise or self.defocus_f_number is not None
+                or self.exposure_s is not None or self.calibration_error)
+
 
 class RunConfig(_M):
     name: str = "run"
@@ -242,6 +321,7 @@ class RunConfig(_M):
     patient: PatientSection = Field(
         default_factory=lambda: PatientSection(),
         description="the patient robot's face motion and gains (system = 'patient' only)")
+    camera: CameraSection = CameraSection()
 
     @field_validator("system")
     @classmethod

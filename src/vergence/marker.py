@@ -54,6 +54,12 @@ class Marker3D:
     def hues_deg(self) -> NDArray[np.float64]:
         return np.array([b.hue_deg for b in self.balls], dtype=np.float64)
 
+    def scaled(self, s: float) -> Marker3D:
+        """The same marker ``s`` times larger about its origin (centres and radii)."""
+        return Marker3D(tuple(Ball(b.name, b.rgb, b.hue_deg, (b.center[0] * s, b.center[1] * s,
+                                                                b.center[2] * s), b.radius * s)
+                              for b in self.balls))
+
 
 DEFAULT_MARKER = Marker3D(
     balls=(

@@ -158,14 +158,12 @@ def longitudinal_section(runs: Path, jobs: list[Job], out: Path, summary: Summar
         "**Paper (seed 001 Sect. 4.3):** with fixed cameras the GA estimate carries a delay of "
         "about 80 mm; with eye-vergence it follows the target closely. **Ours:** " + "; ".join(verdict) + ".",
         "",
-        "**Why the gap is small here.** In the simulation the fixed head keeps the marker in "
-        "view (see *max offset*) and the rendered images have no lens aberration, blur, noise "
-        "or lighting change, so the GA's fitness peak stays as sharp off-axis as at the centre "
-        "(mean F drops only slightly). The seeds attribute the fixed-camera error to viewing "
-        "the target away from the image centre, where the real lens aberrates (seed 000 "
-        "Sect. 3); our camera model is an ideal pinhole, so that effect is absent by "
-        "construction. Both heads' GA errors are dominated by the one-frame latency "
-        "(*GA delay* ≈ 33-50 ms), which is the same for both.",
+        "**Why the gap is small here.** These cameras are ideal pinholes: the fixed head keeps "
+        "the marker in view (see *max offset*) and its GA fitness peak stays as sharp off-axis "
+        "as at the centre. Both heads' GA errors are dominated by the one-frame latency "
+        "(*GA delay* ≈ 33-50 ms), the same for both. The seeds' explanation — off-axis viewing "
+        "through a real lens (seed 000 Sect. 3) — is tested, not assumed, in the study "
+        "*Longitudinal study through a real lens* below.",
         "",
     ]
     return "\n".join(md)
@@ -280,7 +278,10 @@ def fullsearch_section(runs: Path, jobs: list[Job], out: Path, summary: Summary)
             f"Hand tracking error Δz (eq. 15) RMS {e['hand_rms'] * 1e3:.1f} mm, peak "
             f"{e['hand_peak'] * 1e3:.1f} mm; estimation error Δẑ (eq. 16) RMS "
             f"{e['estimate_rms'] * 1e3:.1f} mm, peak {e['estimate_peak'] * 1e3:.1f} mm "
-            "(paper at ω = 0.618: Δz ≈ 100 mm, Δẑ ≈ 30 mm; RM-GA vs full-search peak 10-40 mm).",
+            + ("(paper, Fig. 10: Δz ≈ 100 mm, Δẑ ≈ 30 mm; RM-GA vs full-search peak 10-40 mm)."
+               if round(j.omega, 3) == 0.618 else
+               "(the paper prints Δz/Δẑ only at ω = 0.618; its Table 2 rows put the RM-GA "
+               "10-40 mm from the full-search peak)."),
             "",
             f"![dz ω={j.omega}](fullsearch_dz_w{j.omega:.3f}.png)",
             "",
@@ -439,7 +440,9 @@ def lateral_section(runs: Path, jobs: list[Job], out: Path, summary: Summary,
     for head, (k, lo) in th.items():
         summary.put(f"{study}.{head}.kept_up_to_rad_s", k)
         summary.put(f"{study}.{head}.lost_at_rad_s", lo)
-        if math.isfinite(lo):
+        if math.isfinite(lo) and k == 0.0:
+            lines.append(f"{head}: lost at every ω tried (from {lo:.2f} rad/s)")
+        elif math.isfinite(lo):
             lines.append(f"{head}: kept in view up to ω = {k:.2f}, lost at {lo:.2f} rad/s")
         else:
             lines.append(f"{head}: kept in view at every ω tried (up to {k:.2f} rad/s)")
@@ -560,6 +563,9 @@ def build_report(runs: Path, jobs: list[Job], out: Path, meta: dict[str, str]) -
         patient_section(runs, jobs, out, summary),
         humanoid_section(runs, jobs, out, summary),
     ]
+    from vergence.analysis.fidelity import sections as fidelity_sections
+
+    parts += fidelity_sections(runs, jobs, out, summary)
     summary.write(out / "summary.json")
     p = out / "README.md"
     p.write_text("\n".join(head + [x for x in parts if x]) + "\n")

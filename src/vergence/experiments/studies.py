@@ -31,6 +31,11 @@ STUDIES = {
     "lateral_rmga": "Lateral frequency response with the RM-GA in the loop (not in the seeds)",
     "patient": "Patient robot gazing at a face: rotating face and side-to-side person (seed 003 Sect. 6)",
     "humanoid": "Humanoid: EKF gripper tracking on a screw, stacking with mis-calibration (seed 004 Sect. 4)",
+    "longitudinal_lens": "Longitudinal study through a real lens: eye-vergence vs fixed (seed 001 "
+    "Sect. 4.3, seed 000 Sect. 3)",
+    "fullsearch_xz": "Seed 000 Tables 1-2 as printed: the pure GA searching x, z, identified gains",
+    "lateral_identified": "Lateral loss of sight with the identified gains (seed 002 Sect. V.B)",
+    "seed002": "Seed 002 as printed: its head, relation, 33 fps and controllers (Sect. III, V)",
 }
 
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
@@ -38,6 +43,9 @@ FULLSEARCH_OMEGAS = (0.618, 0.309)
 LATERAL_OMEGAS = (0.2, 0.3, 0.44, 0.6, 0.8, 1.0, 1.5, 2.0, 2.64, 3.5, 5.0, 7.0)
 LATERAL_RMGA_OMEGAS = (0.3, 0.6, 1.0, 2.0, 2.64, 4.0)
 HEADS = ("eye_vergence", "fixed")
+#: radial distortion k1 of the true cameras in ``longitudinal_lens`` (barrel, within the
+#: [-0.1, -0.3] of small wide-angle lenses; the seeds' 46° block camera at its wide end)
+LENS_K1 = -0.25
 
 
 @dataclass(frozen=True)
@@ -166,6 +174,10 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
 
     jobs += [Job("patient", key, c) for key, c in patient_jobs(quick)]
     jobs.extend(humanoid_jobs(quick))
+    jobs += _lens_jobs(quick, rec)
+    jobs += _fullsearch_xz_jobs(quick, rec)
+    jobs += _lateral_identified_jobs(quick, rec)
+    jobs += _seed002_jobs(quick, rec)
     return [j for j in jobs if chosen is None or j.study in chosen]
 
 
@@ -189,4 +201,158 @@ def humanoid_jobs(quick: bool = False) -> list[Job]:
                 base, rec, {"name": f"humanoid stack {loop} seed {seed}",
                             "run": {"duration": 90.0, "seed": seed},
                             "humanoid": {"task": "stack", "loop": loop, "miscalibrated": True}})))
+    return jobs
+
+
+def _lens_jobs(quick: bool, rec: dict[str, Any]) -> list[Job]:
+    """``longitudinal_lens``: seed 001's longitudinal runs with the true cameras distorting
+    (``camera.dist = [LENS_K1]``), the tracker's rig a pinhole model as in the seeds
+    (``lens_known = false``) and, as the control, told the lens (``lens_known = true``).
+    The tracker accepts an estimate by the seeds' rule (``validity = "fitness"``, F >= 0.1):
+    our evidence rule refuses most of the fixed head's estimates through an unknown lens
+    (the model's balls miss the distorted ones), which is a different experiment."""
+    jobs: list[Job] = []
+    cases = ((("fixed", False), ("eye_vergence", False), ("fixed", True)) if quick
+             else tuple((h, k) for k in (False, True) for h in HEADS))
+    for w in LONG_OMEGAS[:1] if quick else LONG_OMEGAS:
+        for head, known in cases:
+            dur = 3.0 if quick else _periods(w, 2, 10.0)
+            tag = "known" if known else "pinhole"
+            jobs.append(
+                Job(
+                    "longitudinal_lens",
+                    f"lens_{tag}_{head}_w{w:.3f}",
+                    _merge(
+                        {"name": f"longitudinal lens k1={LENS_K1} ({tag}) {head} ω={w}"},
+                        rec,
+                        {
+                            "run": {"duration": dur, "seed": 1},
+                            "robot": {"head": head},
+                            "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
+                            "tracker": {"kind": "rmga", "validity": "fitness"},
+                            "camera": {"dist": [LENS_K1], "lens_known": known},
+                        },
+                    ),
+                )
+            )
+    return jobs
+
+
+#: seed 000 Tables 1 (ω = 0.618) and 2 (ω = 0.309): the printed time points (s)
+PAPER_TABLE_TIMES = {
+    0.618: (6.594, 14.078, 22.609, 32.156, 42.984, 55.047),
+    0.309: (6.188, 12.672, 26.766, 34.766, 43.313, 51.891),
+}
+
+
+def _fullsearch_xz_jobs(quick: bool, rec: dict[str, Any]) -> list[Job]:
+    """``fullsearch_xz``: seed 000's Tables 1-2 as printed — the seeds' pure GA
+    (``tracker.seed_faithful``) searching ``E x`` and ``E z`` only (``E y`` and the
+    orientation held at the desired relation), the identified gains (``control.profile``),
+    frames kept at the tables' own time points."""
+    jobs: list[Job] = []
+    for w in FULLSEARCH_OMEGAS[:1] if quick else FULLSEARCH_OMEGAS:
+        times = PAPER_TABLE_TIMES[w]
+        dur = 8.0 if quick else 57.0
+        jobs.append(
+            Job(
+                "fullsearch_xz",
+                f"fullsearch_xz_w{w:.3f}",
+                _merge(
+                    {"name": f"fullsearch x,z pure GA identified ω={w}"},
+                    rec,
+                    {
+                        "run": {"duration": dur, "seed": 2},
+                        # the hand starts at the desired relation (E y_M = −100 mm), which a
+                        # search without y could not otherwise reach: seed 001 eq. 21 + 100 mm down
+                        "robot": {"head": "eye_vergence", "initial_hand_pose": [-0.890, 0.0, 0.340]},
+                        "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
+                        "tracker": {"kind": "rmga", "seed_faithful": True, "unknown": ["x", "z"]},
+                        "control": {"profile": "identified"},
+                        "record": {"snapshots": [t for t in times if t < dur]},
+                    },
+                ),
+            )
+        )
+    return jobs
+
+
+#: ω grids of ``lateral_identified`` per head, dense where each head loses the marker with the
+#: identified gains (found by probing), plus the paper's two thresholds
+LATERAL_ID_OMEGAS = {
+    "fixed": (0.08, 0.1, 0.12, 0.14, 0.17, 0.2, 0.44),
+    "eye_vergence": (2.64, 5.0, 5.6, 6.0, 6.4, 6.8, 7.2, 8.0),
+}
+
+
+def _lateral_identified_jobs(quick: bool, rec: dict[str, Any]) -> list[Job]:
+    """``lateral_identified``: the lateral study (pose given) with the identified gains."""
+    jobs: list[Job] = []
+    for head in HEADS:
+        grid = LATERAL_ID_OMEGAS[head]
+        for w in grid[-1:] if quick else grid:
+            dur = _periods(w, 0.6, 4.0) if quick else _periods(w, 1.0, 8.0)
+            jobs.append(
+                Job(
+                    "lateral_identified",
+                    f"latid_{head}_w{w:.3f}",
+                    _merge(
+                        {"name": f"lateral identified {head} ω={w}"},
+                        rec,
+                        {
+                            "run": {"duration": dur, "render": False},
+                            "robot": {"head": head},
+                            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": w},
+                            "tracker": {"kind": "oracle"},
+                            "control": {"profile": "identified"},
+                        },
+                    ),
+                )
+            )
+    return jobs
+
+
+#: seed 002's marker scale: its 150 mm parallel cameras see the relation's 500 mm target
+#: 226 px off-centre, so the seeds' marker (balls 60 mm out, 20 mm radius) would reach 317 px
+#: + 30 px of a 320 px half-image at rest; at half size its outer ball ends 286 px out
+SEED002_MARKER_SCALE = 0.5
+SEED002_OMEGAS = {
+    "fixed": (0.2, 0.3, 0.35, 0.4, 0.44, 0.5, 0.6, 0.8, 1.0, 1.3, 1.7),
+    "eye_vergence": (1.0, 2.0, 2.64, 3.5, 4.5, 6.0),
+}
+
+
+def _seed002_jobs(quick: bool, rec: dict[str, Any]) -> list[Job]:
+    """``seed002``: seed 002 Sect. V as printed — cameras 150 mm from the head centre
+    (l8L = l8R), ``Ed ψ_M = [0, 0, 500] mm`` (eq. 49), the target starting at that relation,
+    33 fps, the pose given (Sect. V.A), the acceleration-level hand and eye laws with MFF
+    and computed torque (``control.law = "seed002"``, eq. 6-8, 16-23), ``200 sin ωt`` mm
+    sideways (eq. 48); the marker at :data:`SEED002_MARKER_SCALE` so that it fits the fixed
+    cameras at rest."""
+    jobs: list[Job] = []
+    for head in HEADS:
+        grid = SEED002_OMEGAS[head]
+        for w in grid[-1:] if quick else grid:
+            dur = _periods(w, 0.6, 4.0) if quick else _periods(w, 1.0, 8.0)
+            jobs.append(
+                Job(
+                    "seed002",
+                    f"s002_{head}_w{w:.3f}",
+                    _merge(
+                        {"name": f"seed 002 {head} ω={w}"},
+                        rec,
+                        {
+                            "run": {"duration": dur, "render": False, "frame_rate": 33.0},
+                            "robot": {"head": head, "servo": "computed_torque"},
+                            "scene": {"camera_half_baseline": 0.150,
+                                      "marker_scale": SEED002_MARKER_SCALE},
+                            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": w,
+                                       "initial_position": [-1.390, 0.0, 0.440]},
+                            "tracker": {"kind": "oracle"},
+                            "control": {"law": "seed002",
+                                        "desired_relation": [0.0, 0.0, 0.500, 0.0, 0.0, 0.0]},
+                        },
+                    ),
+                )
+            )
     return jobs

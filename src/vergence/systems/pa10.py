@@ -22,12 +22,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vergence.config import RunConfig
+from vergence.control.controller import Controller
 from vergence.control.eye import EyeGains, EyeVergence
 from vergence.control.hand import HandGains, HandPBVS
 from vergence.control.hand_eye import HandEyeController
 from vergence.control.safety import SafetyLayer
+from vergence.control.seed002 import AccelGains, Seed002HandEye
 from vergence.control.servo import ComputedTorqueServo, JointServo, VelocityPIServo
-from vergence.errors import ModelError
+from vergence.errors import ConfigError, ModelError
 from vergence.marker import DEFAULT_MARKER
 from vergence.robots.joints import JointGroup, JointLayout
 from vergence.robots.limits import JointLimits
@@ -94,12 +96,19 @@ def scene_spec(cfg: RunConfig) -> SceneSpec:
         distractors=tuple(Distractor(tuple(d[:3]), (0.04, 0.04, 0.04), tuple(d[3:]))  # type: ignore[arg-type]
                           for d in sc.distractors),
         robot=ROBOT,
+        marker=DEFAULT_MARKER.scaled(sc.marker_scale) if sc.marker_scale != 1.0 else DEFAULT_MARKER,
     )
 
 
 def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
     """The PA-10 + head at the seeds' start pose, the marker on its trajectory, the
     configured tracker and servo."""
+    if cfg.scene.marker_scale != 1.0 and cfg.tracker.kind != "oracle" and tracker is None:
+        raise ConfigError("scene.marker_scale other than 1 needs tracker.kind = 'oracle' (the "
+                          "image trackers' models are the seeds' marker)")
+    if cfg.control.law == "seed002" and cfg.robot.servo != "computed_torque":
+        raise ConfigError("control.law = 'seed002' needs robot.servo = 'computed_torque' "
+                          "(seed 002 eq. 21-23)")
     world = SimWorld(scene_spec(cfg))
     limits = JointLimits.from_model(world.model, ROBOT)
     safety = SafetyLayer(limits)
@@ -132,14 +141,26 @@ def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
     else:
         servo = ComputedTorqueServo(world.damping, world.dt)
     robot = SimRobot(world, servo, safety)
-    points = DEFAULT_MARKER.centers()
+    points = world.spec.marker.centers()
     trk = tracker if tracker is not None else configured_tracker(cfg, motion.pose, points)
     source: StereoSource = (StereoRenderer(world) if (cfg.run.render or trk.name != "oracle")
                             else RigOnlySource(world))
+    if cfg.camera.enabled and source.has_images:  # [camera]: a real camera's faults
+        from vergence.sim.realistic_source import RealisticStereoSource
+
+        source.close()
+        source = RealisticStereoSource(world, cfg.camera, motion.pose, seed=cfg.run.seed)
     intr = world.spec.intrinsics
+    controller: Controller = HandEyeController(robot, hand, eye, end_effector=ROBOT.end_effector)
+    if c.law == "seed002":
+        controller = Seed002HandEye(
+            robot, pose_from_vector(c.desired_relation), cfg.scene.camera_half_baseline,
+            AccelGains(c.accel_kp_pos, c.accel_kd_pos, c.accel_kp_pos, c.accel_kd_pos,
+                       c.accel_eye_kp, c.accel_eye_kd),
+            fixed=cfg.robot.head == "fixed", end_effector=ROBOT.end_effector)
     return System(
         name=NAME, robot=robot, source=source, scene=SimScene(world, motion), tracker=trk,
-        controller=HandEyeController(robot, hand, eye, end_effector=ROBOT.end_effector),
+        controller=controller,
         safety=safety, end_effector=ROBOT.end_effector, reference=ROBOT.reference,
         intrinsics=(intr, intr), target_points=points, world=world,
     )

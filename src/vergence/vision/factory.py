@@ -35,6 +35,10 @@ def make_tracker(cfg: RunConfig) -> PoseTracker:
                 validity=tc.validity,
                 follow=tc.follow,
             )
+            if tc.seed_faithful:  # the seeds' pure GA, whatever refine/validity/follow say
+                rc = RMGAConfig.seed_faithful(**{k: getattr(rc, k) for k in (
+                    "population", "generations_per_frame", "time_budget_s", "unknown", "fixed",
+                    "ranges", "seed")})
         except ValueError as exc:
             raise ConfigError(f"tracker: {exc}") from None
         return RMGATracker(rc)

@@ -161,7 +161,7 @@ def test_ray_reproduction_gives_the_local_run_files_and_tables(ray_head, tmp_pat
     files = sorted(f.relative_to(local / "runs") for f in (local / "runs").rglob("*.h5"))
     from vergence.experiments.studies import plan
 
-    assert len(files) == len(plan(quick=True))
+    assert len(files) == len(plan(quick=True, only=only))
     assert sorted(f.relative_to(remote / "runs") for f in (remote / "runs").rglob("*")
                   if f.is_file()) == files  # no temporary or partial files left behind
     for rel in files:

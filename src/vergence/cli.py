@@ -84,9 +84,9 @@ def _execute(cfg: RunConfig, outdir: Path, figures: bool = True, taps: Sequence[
         tb.add_row("estimate error RMS (valid frames)", f"{np.sqrt(np.mean(err[valid] ** 2)) * 1000:.1f} mm")
     if cfg.system != "patient":  # the patient's body servos a gaze, not a relation (below)
         tb.add_row("final hand error vs desired relation", f"{e_p * 1000:.1f} mm, {np.degrees(e_a):.2f} deg")
-    tb.add_row("final marker offset from image centre",
+    tb.add_row("final target offset from image centre",
                f"L {np.linalg.norm(off_l):.1f} px, R {np.linalg.norm(off_r):.1f} px")
-    tb.add_row("marker in both views", f"{100 * rf.tick['in_view'].mean():.1f} % of the time")
+    tb.add_row("target in both views", f"{100 * rf.tick['in_view'].mean():.1f} % of the time")
     tb.add_row("safety clamps (speed/position/torque)",
                f"{int(np.sum(res.clamps['speed']))}/{int(np.sum(res.clamps['position']))}/"  # type: ignore[call-overload]
                f"{int(np.sum(res.clamps['torque']))}")  # type: ignore[call-overload]

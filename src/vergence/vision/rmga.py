@@ -287,11 +287,19 @@ class RMGATracker:
             reason=reason,
         )
 
+    #: how much fitter than the GA's best a model proposal must be to replace it
+    propose_margin = 0.02
+
+    def _may_propose(self) -> bool:
+        """Proposals only when the whole orientation is searched (the marker model proposes
+        turned poses)."""
+        return self.window.follows_orientation
+
     def _propose(self, ctx: Any, pose: F64, fit: float) -> tuple[F64, float] | None:
-        """The model's fittest proposal if it beats the GA's partial match (only when the
-        whole orientation is searched)."""
+        """The model's fittest proposal if it beats the GA's partial match by
+        ``propose_margin``."""
         cfg = self.config
-        if not (cfg.propose and self.window.follows_orientation
+        if not (cfg.propose and self._may_propose()
                 and cfg.propose_below > fit >= cfg.min_refine_fitness):
             return None
         cand = np.ascontiguousarray(self.model.propose(ctx, pose))
@@ -300,7 +308,7 @@ class RMGATracker:
         fc = np.empty(cand.shape[0])
         self.model.evaluate(ctx, cand, fc)
         k = int(np.argmax(fc))
-        return (cand[k], float(fc[k])) if fc[k] > fit + 0.02 else None
+        return (cand[k], float(fc[k])) if fc[k] > fit + self.propose_margin else None
 
     def _judge(self, ctx: Any, pose: F64, fit: float, edge: list[str]) -> tuple[bool, str]:
         """Validity and its reason ("" when valid), by ``config.validity``."""

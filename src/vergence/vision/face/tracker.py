@@ -96,17 +96,10 @@ class FaceTracker(RMGATracker):
             self.ga.inject(best[1], best[0])
         return n
 
-    def _propose(self, ctx: Any, pose: F64, fit: float) -> tuple[F64, float] | None:
-        cfg = self.config
-        if not (cfg.propose and cfg.propose_below > fit >= cfg.min_refine_fitness):
-            return None
-        cand = np.ascontiguousarray(self.model.propose(ctx, pose))
-        if not cand.shape[0]:
-            return None
-        fc = np.empty(cand.shape[0])
-        self.model.evaluate(ctx, cand, fc)
-        k = int(np.argmax(fc))
-        return (cand[k], float(fc[k])) if fc[k] > fit + 0.005 else None
+    propose_margin = 0.005  # the face's fitness spans less than the marker's
+
+    def _may_propose(self) -> bool:
+        return True  # the face model proposes along the line of sight, whatever is searched
 
 
 def face_tracker_from_config(cfg: RunConfig, shape: FaceShape | None = None) -> FaceTracker:

@@ -4,6 +4,7 @@ legends and titles, cameras.png of a run without images, and clear errors withou
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 from typing import Any
@@ -88,6 +89,10 @@ def test_no_display_is_one_clear_error(tmp_path: Path, monkeypatch: pytest.Monke
     for opt in ("--rerun", "--mujoco-viewer"):
         r = runner.invoke(app, ["demo", "--duration", "0.1", "--out", str(tmp_path), opt])
         assert r.exit_code == 2, r.output
+        if opt == "--rerun" and importlib.util.find_spec("rerun") is None:
+            # without the optional extra that is what stops it, as clearly
+            assert "optional extra" in r.output and "[viz]" in r.output, r.output
+            continue
         assert "needs a display" in r.output and "--rerun-save" in r.output
     assert not list(tmp_path.iterdir())  # stopped before the run
 

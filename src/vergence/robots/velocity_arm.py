@@ -287,10 +287,12 @@ class FakeVelocityArm:
 
     def _serve(self) -> None:
         self.sock.settimeout(0.05)
-        while not self._stop.is_set():
+        while True:
             try:
                 data = self.sock.recv(65536)
             except TimeoutError:
+                if self._stop.is_set():  # stop once nothing is left to read: a command sent
+                    return  # before close() (the robot's last stop) is still obeyed
                 continue
             except OSError:
                 return

@@ -137,32 +137,38 @@ def run_bias(ex: ProcessPoolExecutor) -> dict[str, Any]:
 
 
 def figure(res: dict[str, Any], path: Path) -> None:
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3.2))
+    """The parts that were run, one panel each (the threshold panel only with its sweep)."""
     th = res.get("thresholds", {})
-    for what, c in (("hand_gain", "C3"), ("eye_gain", "C0"), ("eye_speed_limit", "C2")):
-        rows = th.get(what, [])
-        if rows:
-            ax[0].loglog([r["value"] for r in rows], [r["lost_rad_s"] for r in rows], c + "o-",
-                         label={"hand_gain": "fixed vs K_Pp [1/s]", "eye_gain": "eye-verg. vs K_P [1/s]",
-                                "eye_speed_limit": "eye-verg. vs limit [rad/s]"}[what])
-    ax[0].axhline(0.4396, color="C3", ls=":", lw=0.8)
-    ax[0].axhline(2.6376, color="C0", ls=":", lw=0.8)
-    ax[0].set_title("loss-of-sight ω [rad/s] (dotted: paper)", fontsize=9)
-    ax[0].set_xlabel("gain or limit")
-    ax[0].legend(fontsize=6)
+    n = 3 if th else 2
+    fig, axs = plt.subplots(1, n, figsize=(4 * n, 3.2))
+    ax = list(axs)
+    if th:
+        a0 = ax.pop(0)
+        for what, c in (("hand_gain", "C3"), ("eye_gain", "C0"), ("eye_speed_limit", "C2")):
+            rows = th.get(what, [])
+            if rows:
+                a0.loglog([r["value"] for r in rows], [r["lost_rad_s"] for r in rows], c + "o-",
+                          label={"hand_gain": "fixed vs K_Pp [1/s]", "eye_gain": "eye-verg. vs K_P [1/s]",
+                                 "eye_speed_limit": "eye-verg. vs limit [rad/s]"}[what])
+        a0.axhline(0.4396, color="C3", ls=":", lw=0.8)
+        a0.axhline(2.6376, color="C0", ls=":", lw=0.8)
+        a0.set_title("loss-of-sight ω [rad/s] (dotted: paper)", fontsize=9)
+        a0.set_xlabel("gain or limit")
+        a0.legend(fontsize=6)
+        a0.grid(alpha=0.3, which="both")
     b = res.get("bias", {})
     for h, c in (("fixed", "C3"), ("eye_vergence", "C0")):
         rows = [r for r in b.get("k1", []) if r["head"] == h]
-        ax[1].plot([r["k1"] for r in rows], [r["bias_mm"] for r in rows], c + "o-", label=h)
+        ax[0].plot([r["k1"] for r in rows], [r["bias_mm"] for r in rows], c + "o-", label=h)
         rows = [r for r in b.get("offset", []) if r["head"] == h]
-        ax[2].plot([r["offset_px"] for r in rows], [r["bias_mm"] for r in rows], c + "o-", label=h)
-    ax[1].set_title("GA depth bias [mm] vs lens k1 (pinhole tracker)", fontsize=9)
-    ax[1].set_xlabel("k1")
-    ax[2].set_title("GA depth bias [mm] vs marker offset, k1 = -0.25", fontsize=9)
-    ax[2].set_xlabel("largest marker offset from the image centre [px]")
+        ax[1].plot([r["offset_px"] for r in rows], [r["bias_mm"] for r in rows], c + "o-", label=h)
+    ax[0].set_title("GA depth bias [mm] vs lens k1 (pinhole tracker)", fontsize=9)
+    ax[0].set_xlabel("k1")
+    ax[1].set_title("GA depth bias [mm] vs marker offset, k1 = -0.25", fontsize=9)
+    ax[1].set_xlabel("largest marker offset from the image centre [px]")
     for a in ax:
         a.grid(alpha=0.3, which="both")
-    ax[1].legend(fontsize=7)
+        a.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

@@ -237,6 +237,25 @@ def sections(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> list[s
 
 
 # --- seed 002 as printed -----------------------------------------------------------------------
+def _put_thresholds(summary: Summary, prefix: str, th: dict[str, tuple[float, float]]
+                    ) -> tuple[dict[str, float], float]:
+    """Summary keys of a lateral loss-of-sight study from its grid brackets ``(kept, lost)``
+    per head: ``<prefix>.<head>.kept_up_to_rad_s`` / ``.lost_at_rad_s``, the bracket's
+    geometric midpoint as ``<prefix>.fixed_rad_s`` / ``.eye_rad_s`` (NaN without a bracket)
+    and ``<prefix>.ratio`` (eye / fixed). Returns (midpoint per head, ratio)."""
+    est: dict[str, float] = {}
+    for head, (kept, lost) in th.items():
+        summary.put(f"{prefix}.{head}.kept_up_to_rad_s", kept)
+        summary.put(f"{prefix}.{head}.lost_at_rad_s", lost)
+        est[head] = math.sqrt(kept * lost) if kept > 0 and math.isfinite(lost) else math.nan
+    fx, ev = est.get("fixed", math.nan), est.get("eye_vergence", math.nan)
+    summary.put(f"{prefix}.fixed_rad_s", fx)
+    summary.put(f"{prefix}.eye_rad_s", ev)
+    ratio = ev / fx if math.isfinite(fx) and math.isfinite(ev) and fx > 0 else math.nan
+    summary.put(f"{prefix}.ratio", ratio)
+    return est, ratio
+
+
 def seed002_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> str:
     """``seed002``. Keys: ``seed002.<head>.kept_up_to_rad_s`` / ``.lost_at_rad_s``,
     ``seed002.fixed_rad_s`` / ``seed002.eye_rad_s`` (bracket midpoints), ``seed002.ratio``."""
@@ -248,13 +267,10 @@ def seed002_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
         return ""
     rows, curves = _lateral_table(items, False)
     th = _thresholds(curves)
-    est: dict[str, float] = {}
+    est, ratio = _put_thresholds(summary, "seed002", th)
     lines = []
     for head, (kept, lost) in th.items():
-        summary.put(f"seed002.{head}.kept_up_to_rad_s", kept)
-        summary.put(f"seed002.{head}.lost_at_rad_s", lost)
-        mid = math.sqrt(kept * lost) if kept > 0 and math.isfinite(lost) else math.nan
-        est[head] = mid
+        mid = est[head]
         if kept == 0.0:
             lines.append(f"{head}: lost at every ω tried (from {_f(lost, 2)} rad/s; paper "
                          f"{PAPER_LATERAL[head]})")
@@ -264,11 +280,6 @@ def seed002_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
         else:
             lines.append(f"{head}: kept at every ω tried (up to {kept:.2f} rad/s; paper "
                          f"{PAPER_LATERAL[head]})")
-    fx, ev = est.get("fixed", math.nan), est.get("eye_vergence", math.nan)
-    summary.put("seed002.fixed_rad_s", fx)
-    summary.put("seed002.eye_rad_s", ev)
-    ratio = ev / fx if math.isfinite(fx) and math.isfinite(ev) and fx > 0 else math.nan
-    summary.put("seed002.ratio", ratio)
     fig = "seed002_curves.png"
     _lateral_figure(curves, out / fig)
     header = ["ω rad/s", "head", "in view %", "lost", "η hand", "η right", "η left", "EE gain dB",
@@ -525,26 +536,17 @@ def lateral_identified_section(runs: Path, jobs: list[Job], out: Path, summary: 
         return ""
     rows, curves = _lateral_table(items, False)
     th = _thresholds(curves)
-    est: dict[str, float] = {}
+    est, ratio = _put_thresholds(summary, "lateral.identified", th)
     lines = []
     for head, (kept, lost) in th.items():
-        summary.put(f"lateral.identified.{head}.kept_up_to_rad_s", kept)
-        summary.put(f"lateral.identified.{head}.lost_at_rad_s", lost)
-        mid = math.sqrt(kept * lost) if kept > 0 and math.isfinite(lost) else math.nan
-        if kept == 0.0 and math.isfinite(lost):
-            mid = math.nan
-        est[head] = mid
+        mid = est[head]
         if kept == 0.0:
             lines.append(f"{head}: lost at every ω tried (from {_f(lost, 2)} rad/s; paper "
                          f"{PAPER_LATERAL[head]})")
         else:
             lines.append(f"{head}: kept up to {kept:.2f}, lost at {_f(lost, 2)} rad/s "
                          f"(≈ {_f(mid, 2)}; paper {PAPER_LATERAL[head]})")
-    fx, ev = est.get("fixed", math.nan), est.get("eye_vergence", math.nan)
-    summary.put("lateral.identified.fixed_rad_s", fx)
-    summary.put("lateral.identified.eye_rad_s", ev)
-    ratio = ev / fx if math.isfinite(fx) and math.isfinite(ev) and fx > 0 else math.nan
-    summary.put("lateral.identified.ratio", ratio)
+    fx = est.get("fixed", math.nan)
     paper_ratio = PAPER_LATERAL["eye_vergence"] / PAPER_LATERAL["fixed"]
     fig = "lateral_identified_curves.png"
     _lateral_figure(curves, out / fig)

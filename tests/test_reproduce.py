@@ -143,3 +143,12 @@ def test_every_summary_figure_comes_from_the_run_files(quick, tmp_path):
         lost = [j.omega for j in jl if RunFile(job_path(runs, j)).tick["in_view"].min() < 1.0]
         got = summary[f"lateral.identified.{head}.lost_at_rad_s"]
         assert (got is None and not lost) or math.isclose(got, min(lost))
+    # the open-loop eyes study: its angle error is the run's own, its ratio uses the lens
+    # study's fixed run at the same ω
+    je = next(j for j in jobs if j.study == "longitudinal_eyes")
+    re_ = RunFile(job_path(runs, je))
+    ang = json.loads(str(re_.attrs["outcome"]))["eye_open_loop"]
+    key = f"longitudinal.eyes.w{je.omega:.3f}.slip"
+    assert summary[f"{key}.angle_err_rms_mrad"] == pytest.approx(max(ang["rms_rad"]) * 1e3, rel=1e-12)
+    assert summary["longitudinal.eyes.slip.min_ratio"] == pytest.approx(
+        summary["longitudinal.lens.fixed_err_rms_mm"] / summary[f"{key}.ga_err_rms_mm"], rel=1e-12)

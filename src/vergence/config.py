@@ -283,6 +283,16 @@ class CameraSection(_M):
     translation_sigma_m: float = Field(0.0, ge=0, le=0.05)
     calibration_seed: int = Field(
         0, description="draws the calibration error (constant over a run)")
+    eye_open_loop: bool = Field(
+        False, description="the eye motors run open loop (seed 000 Sect. 3.2): the eye loop and "
+        "the tracker's rig use the integrated commands, not the joints' angles (PA-10 head)")
+    eye_step_limit_rad: float = Field(
+        0.1, gt=0, le=1.0, description="largest eye increment per frame (rad)")
+    eye_scale_error_sigma: float = Field(
+        0.0, ge=0, le=0.2, description="each eye motor's step-size error, relative (1 σ, "
+        "drawn once per run by calibration_seed)")
+    eye_step_noise_rad: float = Field(
+        0.0, ge=0, le=0.05, description="random error of each nonzero increment (rad, 1 σ)")
 
     @field_validator("dist")
     @classmethod

@@ -233,6 +233,9 @@ def sections(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> list[s
         lateral_identified_section(runs, jobs, out, summary),
         seed002_section(runs, jobs, out, summary),
     ]
+    from vergence.analysis.eyes_report import eyes_section
+
+    parts.append(eyes_section(runs, jobs, out, summary))
     return [*parts, conclusions_section(summary)]
 
 

@@ -36,6 +36,8 @@ STUDIES = {
     "fullsearch_xz": "Seed 000 Tables 1-2 as printed: the pure GA searching x, z, identified gains",
     "lateral_identified": "Lateral loss of sight with the identified gains (seed 002 Sect. V.B)",
     "seed002": "Seed 002 as printed: its head, relation, 33 fps and controllers (Sect. III, V)",
+    "longitudinal_eyes": "Longitudinal study through a real lens with open-loop eye motors "
+    "(seed 000 Sect. 3.2, seed 001 Sect. 4.3)",
 }
 
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
@@ -178,6 +180,7 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
     jobs += _fullsearch_xz_jobs(quick, rec)
     jobs += _lateral_identified_jobs(quick, rec)
     jobs += _seed002_jobs(quick, rec)
+    jobs += _eyes_jobs(quick, rec)
     return [j for j in jobs if chosen is None or j.study in chosen]
 
 
@@ -201,6 +204,41 @@ def humanoid_jobs(quick: bool = False) -> list[Job]:
                 base, rec, {"name": f"humanoid stack {loop} seed {seed}",
                             "run": {"duration": 90.0, "seed": seed},
                             "humanoid": {"task": "stack", "loop": loop, "miscalibrated": True}})))
+    return jobs
+
+
+#: ``longitudinal_eyes`` cases: tag -> (each motor's step-size error σ, step noise rad per
+#: increment). ``lag``: no error, the believed angle only runs ahead of the joint during a
+#: rotation (what seed 000 Sect. 3.2 states); ``gear``: each motor's step size off by a 2 %
+#: σ draw (an error in proportion to the net rotation); ``slip``: that plus 0.3 mrad of
+#: random error per increment (lost or extra micro-steps: a random walk over the run)
+EYE_CASES = {"lag": (0.0, 0.0), "gear": (0.02, 0.0), "slip": (0.02, 0.0003)}
+
+
+def _eyes_jobs(quick: bool, rec: dict[str, Any]) -> list[Job]:
+    """``longitudinal_eyes``: the eye-vergence head of ``longitudinal_lens`` (same lens, pinhole
+    tracker, seeds' validity rule) with its motors open loop (``camera.eye_open_loop``): the
+    eye loop and the tracker's rig know the head angles only as the sum of the commanded
+    increments, each run by the motors with a step-size error and step noise (:data:`EYE_CASES`).
+    The fixed head commands no increment, so its runs in ``longitudinal_lens`` stand for it."""
+    jobs: list[Job] = []
+    cases = ("slip",) if quick else tuple(EYE_CASES)
+    for w in LONG_OMEGAS[:1] if quick else LONG_OMEGAS:
+        for tag in cases:
+            sigma, noise = EYE_CASES[tag]
+            dur = 3.0 if quick else _periods(w, 2, 10.0)
+            jobs.append(Job("longitudinal_eyes", f"eyes_{tag}_w{w:.3f}", _merge(
+                {"name": f"longitudinal lens k1={LENS_K1}, open-loop eyes ({tag}) ω={w}"},
+                rec,
+                {
+                    "run": {"duration": dur, "seed": 1},
+                    "robot": {"head": "eye_vergence"},
+                    "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
+                    "tracker": {"kind": "rmga", "validity": "fitness"},
+                    "camera": {"dist": [LENS_K1], "lens_known": False, "eye_open_loop": True,
+                               "eye_scale_error_sigma": sigma, "eye_step_noise_rad": noise},
+                },
+            )))
     return jobs
 
 

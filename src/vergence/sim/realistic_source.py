@@ -22,8 +22,8 @@ How the images are made (ground truth stays on this side; the tracker sees image
   uniform background makes a depth map unnecessary).
 * Noise: shot + read noise, 8-bit quantisation, seeded by ``run.seed``.
 
-Not wired here: the eye joints' open-loop angles (:class:`~vergence.sim.optics.OpenLoopEyeAngles`),
-which act on the head's commands rather than on the images.
+Not here: the eye joints' open-loop angles (``camera.eye_open_loop``), which act on the head's
+commands and on the rig rather than on the images (:mod:`vergence.sim.open_loop_eyes`).
 """
 
 from __future__ import annotations

@@ -158,9 +158,35 @@ def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
             AccelGains(c.accel_kp_pos, c.accel_kd_pos, c.accel_kp_pos, c.accel_kd_pos,
                        c.accel_eye_kp, c.accel_eye_kd),
             fixed=cfg.robot.head == "fixed", end_effector=ROBOT.end_effector)
-    return System(
+    if cfg.camera.eye_open_loop:  # the eye motors' angles are not read back (seed 000 Sect. 3.2)
+        if not isinstance(controller, HandEyeController):
+            raise ConfigError("camera.eye_open_loop needs control.law = 'velocity' (the seed 002 "
+                              "law commands the eyes by acceleration every tick)")
+        controller, source = _open_loop_eyes(cfg, world, controller, source, q0)
+    angle_error = getattr(controller, "angle_error", None)
+    sy = System(
         name=NAME, robot=robot, source=source, scene=SimScene(world, motion), tracker=trk,
         controller=controller,
         safety=safety, end_effector=ROBOT.end_effector, reference=ROBOT.reference,
         intrinsics=(intr, intr), target_points=points, world=world,
     )
+    if angle_error is not None:  # the open-loop head's angle error goes into the run file
+        sy.outcome = lambda: {"eye_open_loop": angle_error()}
+    return sy
+
+
+def _open_loop_eyes(cfg: RunConfig, world: SimWorld, controller: HandEyeController,
+                    source: StereoSource, q0: F64) -> tuple[Controller, StereoSource]:
+    """The head run open loop: believed angles from the integrated increments (limited to
+    ``camera.eye_step_limit_rad`` per frame), each motor's step-size error drawn once from
+    ``camera.calibration_seed``, step noise seeded by ``run.seed``."""
+    from vergence.sim.open_loop_eyes import open_loop_eyes
+    from vergence.sim.optics import OpenLoopEyeAngles
+
+    cam = cfg.camera
+    head = LAYOUT.slice("head")
+    rng = np.random.default_rng([cam.calibration_seed, 0xE7E])
+    scale = rng.normal(0.0, cam.eye_scale_error_sigma, 3) if cam.eye_scale_error_sigma > 0 else 0.0
+    angles = OpenLoopEyeAngles(q0[head], 1.0 / cfg.run.frame_rate, cam.eye_step_limit_rad,
+                               scale, cam.eye_step_noise_rad, seed=cfg.run.seed)
+    return open_loop_eyes(controller, source, world, angles, head)

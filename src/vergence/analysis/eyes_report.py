@@ -129,8 +129,9 @@ def eyes_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> st
         "run) plus step noise (rad per increment). *lag*: no error, the believed angle only "
         "runs ahead of the joint while it turns (what the seed states); *gear*: each motor's "
         "step size off by a 2 % σ draw; *slip*: that plus 0.3 mrad of random error per "
-        "increment (lost or extra micro-steps). The seeds print no figure for their motors. Columns as the lens study's; *angle err* = "
-        "RMS over frames of true − believed angle, worst of the three joints.",
+        "increment (lost or extra micro-steps). The seeds print no figure for their motors. "
+        "Columns as the lens study's; *angle err* = RMS over frames of true − believed angle, "
+        "worst of the three joints.",
         "",
         _table(["ω rad/s", "head", "step err / noise mrad", "GA err RMS mm", "bias mm",
                 "hand err RMS mm", "angle err mrad", "valid %"], rows),

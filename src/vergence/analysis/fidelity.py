@@ -354,6 +354,16 @@ def conclusions_section(summary: Summary) -> str:
             f"{kf:.1f} mm, eye-vergence {_f(ke)} mm",
             "mechanism reproduced, frequency-independent; size ~1/4 of the paper's at this k1"
             if ratio >= 3 else "mechanism NOT 3x at every ω"])
+    eyes = [(c, g(f"longitudinal.eyes.{c}.eye_err_rms_mm"), g(f"longitudinal.eyes.{c}.min_ratio"))
+            for c in ("lag", "gear", "slip") if f"longitudinal.eyes.{c}.eye_err_rms_mm" in d]
+    if eyes:
+        rows.append([
+            "The eye-vergence head's lens advantage with its open-loop motors (seed 000 Sect. 3.2)",
+            "camera angles \"cannot be got\" accurately; no figure",
+            "; ".join(f"{c}: worst {e:.1f} mm" + (f", fixed/eye ≥ {r:.1f}x" if math.isfinite(r) else "")
+                      for c, e, r in eyes),
+            "holds with lag only" if eyes[0][0] == "lag" and eyes[0][2] >= 3 else
+            "see the open-loop eyes section"])
     dz, dzh = g("identified.dz_mm"), g("identified.dz_hat_mm")
     if math.isfinite(dz):
         rows.append(["Hand error Δz / estimation error Δẑ at ω = 0.618 (seed 000 Fig. 10)",

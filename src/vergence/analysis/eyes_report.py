@@ -138,10 +138,11 @@ def eyes_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> st
         "",
         f"![open-loop eyes]({fig})",
         "",
-        "**Ours:** " + "; ".join(verdicts) + ". An open-loop head's angle error is a random "
-        "walk of its increments (and a fixed fraction of how far it turned), so its GA error "
-        "grows with the run and with the eye motion the target asks for; the fixed head "
-        "commands no increment and is not affected. Whether the seeds' eye-vergence advantage "
+        "**Ours:** " + "; ".join(verdicts) + ". A step-size error (*gear*) errs by a fixed "
+        "fraction of the net rotation (here mostly the eyes' convergence onto the target at the "
+        "start), so its bias hardly depends on ω; step noise (*slip*) adds a random walk that "
+        "grows with the run's length (the runs at low ω are longer); the fixed head commands "
+        "no increment and is not affected. Whether the seeds' eye-vergence advantage "
         "holds on a real head therefore depends on its motors: the *lag* rows test the seed's "
         "own statement, the *gear* and *slip* rows what stepping errors cost.",
         "",

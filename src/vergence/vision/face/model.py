@@ -286,6 +286,11 @@ class FaceBrightnessModel:
     def name(self) -> str:
         return "face-brightness"
 
+    @property
+    def width_m(self) -> float:
+        """The face width the model's size means (m): the skin ellipse's width."""
+        return 2 * self.shape.half_width
+
     def brightness(self, img: NDArray[np.uint8]) -> F32:
         """The plane S_in reads."""
         return luma(img) if self.plane == "luma" else skin_luma(img)

@@ -73,6 +73,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="layout", help="layout | seed (the patient scene's model)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--plane", default="skin", help="the seed model's brightness: skin | luma | skin_surface")
     ap.add_argument("--hfov", type=float, default=40.0)
     ap.add_argument("--depth", type=float, nargs=2, default=(0.4, 1.6))
     ap.add_argument("--generations", type=int, default=15)
@@ -81,7 +82,7 @@ def main() -> None:
     path = recorded_face_video()
     video = read_video(path)
     h, w = video[0].shape[:2]
-    kw = {"plane": "skin"} if a.model == "seed" else {}
+    kw = {"plane": a.plane} if a.model == "seed" else {}
     t0 = time.perf_counter()
     rows = track_face_frames(video, hfov_deg=a.hfov, generations=a.generations, seed=a.seed, model=a.model,
                              depth=tuple(a.depth), **kw)

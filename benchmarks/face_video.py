@@ -87,6 +87,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plane", default="skin", help="skin | skin_surface | luma (the model's brightness)")
+    ap.add_argument("--model", default="seed", help="seed (the patient scene's model) | layout")
     a = ap.parse_args()
     frames, centre, scale, roll = make_video(a.frames, a.seed)
     with tempfile.TemporaryDirectory() as d:
@@ -97,7 +98,7 @@ def main() -> None:
         vw.release()
         video = [img for _, img in _Source(path, "video")]  # what vergence track reads
     assert len(video) == len(frames), (len(video), len(frames))
-    rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane)
+    rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane, model=a.model)
     det, haar_ms = haar(video)
     off0, w0 = reference_offset()
     ga_ms = float(np.median([r["ms"] for r in rows]))
@@ -114,15 +115,16 @@ def main() -> None:
     )
     print(f"Haar cascade:    found {haar_found.sum()}/{len(video)} frames, {haar_ms:.1f} ms/frame")
     # errors against the truth (each method's own centre convention)
-    ga_err = np.linalg.norm(ga_c - centre, axis=1)[ga_found]
+    rot = np.stack([[np.cos(roll), -np.sin(roll)], [np.sin(roll), np.cos(roll)]]).transpose(2, 0, 1)
+    haar_truth = centre + scale[:, None] * np.einsum("nij,j->ni", rot, off0)
+    seed_model = a.model == "seed"  # its centre: the skin ellipse's; the layout's: the face box's
+    ga_err = np.linalg.norm(ga_c - (centre if seed_model else haar_truth), axis=1)[ga_found]
     true_w = 2 * MODEL_HALF_W_PX * scale
     print(
         f"GA centre vs truth (valid frames): median {np.median(ga_err):.1f} px, "
         f"95th pct {np.percentile(ga_err, 95):.1f} px; as share of the face width: median "
         f"{100 * np.median(ga_err / true_w[ga_found]):.1f} %"
     )
-    rot = np.stack([[np.cos(roll), -np.sin(roll)], [np.sin(roll), np.cos(roll)]]).transpose(2, 0, 1)
-    haar_truth = centre + scale[:, None] * np.einsum("nij,j->ni", rot, off0)
     hc = np.array([d[:2] if d is not None else (np.nan, np.nan) for d in det])
     hw = np.array([d[2] if d is not None else np.nan for d in det])
     h_err = np.linalg.norm(hc - haar_truth, axis=1)[haar_found]
@@ -136,12 +138,13 @@ def main() -> None:
     idx = np.flatnonzero(haar_found)
     raw = ga_found[idx] & (np.linalg.norm(ga_c[idx] - hc[idx], axis=1) <= 0.1 * hw[idx])
     # the convention offset, carried by the GA's own scale and roll
-    ga_scale = np.array([r["width_px"] for r in rows]) / (2 * MODEL_HALF_W_PX)
+    ga_w_ref = 2 * MODEL_HALF_W_PX if seed_model else w0  # the GA's width on the reference photo
+    ga_scale = np.array([r["width_px"] for r in rows]) / ga_w_ref
     ga_roll = np.array([r["roll"] for r in rows])
     grot = np.stack([[np.cos(ga_roll), -np.sin(ga_roll)], [np.sin(ga_roll), np.cos(ga_roll)]]).transpose(
         2, 0, 1
     )
-    ga_as_haar = ga_c + ga_scale[:, None] * np.einsum("nij,j->ni", grot, off0)
+    ga_as_haar = ga_c + ga_scale[:, None] * np.einsum("nij,j->ni", grot, off0 if seed_model else 0 * off0)
     conv = ga_found[idx] & (np.linalg.norm(ga_as_haar[idx] - hc[idx], axis=1) <= 0.1 * hw[idx])
     print(
         f"agreement on the {len(idx)} Haar frames (GA found, centre within 10 % of the Haar "
@@ -152,7 +155,7 @@ def main() -> None:
     # size: the GA's face width over the detector's, against the same ratio on the reference
     ga_w = np.array([r["width_px"] for r in rows])
     both = idx[ga_found[idx]]
-    ratio = (ga_w[both] / hw[both]) / (2 * MODEL_HALF_W_PX / w0)
+    ratio = (ga_w[both] / hw[both]) / (ga_w_ref / w0)
     print(f"size agreement (GA width / Haar width, 1 = as on the reference photo): median "
           f"{np.median(ratio):.2f}, within ±10 % in {100 * np.mean(np.abs(ratio - 1) <= 0.1):.1f} % "
           f"of the frames both found")

@@ -192,7 +192,7 @@ def video_model(kind: str = "seed", plane: str = "skin", shape: FaceShape | None
         from vergence.vision.face.layout import FaceLayoutModel, MeanFaceLayout
 
         return FaceLayoutModel(MeanFaceLayout())
-    raise ConfigError(f"face model must be 'seed' or 'layout', got {kind!r}")
+    raise ConfigError(f"face model must be 'seed', 'layout' or 'meanface', got {kind!r}")
 
 
 def recorded_face_video() -> str:

@@ -1,0 +1,72 @@
+"""The face layout model (eq. 18 areas with the face's inner structure) and the recorded face
+video the face benchmarks use."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vergence.errors import ConfigError
+from vergence.vision.face.layout import AREAS, FaceLayoutModel, _grid
+from vergence.vision.face.video import mono_rig, read_video, recorded_face_video, video_model
+from vergence.vision.frame import StereoFrame
+
+W_IMG, H_IMG, HFOV = 200, 160, 50.0
+
+
+def _drawn_face(u: float, v: float, width: float) -> np.ndarray:
+    """A schematic face: the layout's surface areas skin-coloured and bright, its stripes dark,
+    on a mid-grey background, with noise."""
+    rng = np.random.default_rng(3)
+    img = np.full((H_IMG, W_IMG, 3), 110.0)
+    for _, side, rect, _w in AREAS:
+        x0, x1, y0, y1 = (np.array(rect) * width + [u, u, v, v]).round().astype(int)
+        img[max(y0, 0) : y1 + 1, max(x0, 0) : x1 + 1] = (210, 160, 130) if side == "in" else (40, 30, 30)
+    img += rng.normal(0, 4, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _pose(model: FaceLayoutModel, u: float, v: float, width: float) -> np.ndarray:
+    cam = mono_rig(W_IMG, H_IMG, HFOV).left
+    z = model.width_m * cam.fx / width
+    return np.array([(u - cam.cx) * z / cam.fx, (v - cam.cy) * z / cam.fy, z, 1.0, 0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("score", ["ncc", "contrast"])
+def test_layout_peaks_at_the_drawn_face(score: str) -> None:
+    model = FaceLayoutModel(score=score)
+    u, v, w = 100.0, 80.0, 60.0
+    img = _drawn_face(u, v, w)
+    ctx = model.prepare(StereoFrame(0.0, img, img, mono_rig(W_IMG, H_IMG, HFOV), index=0))
+    poses = np.array(
+        [_pose(model, u, v, w), _pose(model, u, v - 0.3 * w, w), _pose(model, u + 0.2 * w, v, w),
+         _pose(model, u, v, 1.4 * w), _pose(model, u, v, 0.7 * w)]
+    )
+    out = np.empty(len(poses))
+    model.evaluate(ctx, poses, out)
+    assert out[0] > 0.15 and np.all(out[0] > out[1:] + 0.02), out
+    ev = model.evidence(ctx, poses[0])
+    assert ev.valid, ev.reason
+    # an empty grey frame holds no face, and the evidence says why
+    grey = np.full((H_IMG, W_IMG, 3), 120, np.uint8)
+    ctx = model.prepare(StereoFrame(0.0, grey, grey, mono_rig(W_IMG, H_IMG, HFOV), index=0))
+    ev = model.evidence(ctx, poses[0])
+    assert not ev.valid and "no face" in ev.reason
+
+
+def test_layout_areas_are_on_both_sides_and_symmetric() -> None:
+    for side in ("in", "out"):
+        pts, w = FaceLayoutModel().layout.points(side)
+        assert len(pts) and np.isclose(w.sum(), 1.0)
+        assert abs(float(np.sum(w * pts[:, 0]))) < 1e-9  # mirror-symmetric about the face's axis
+    assert len(_grid((0.0, 0.1, 0.0, 0.1), 0.04)) >= 4
+
+
+def test_recorded_face_video_is_a_real_sequence() -> None:
+    frames = read_video(recorded_face_video())
+    assert len(frames) == 120 and frames[0].shape == (144, 176, 3)
+    # a video, not one still: consecutive frames differ, and the head moves over the clip
+    d = [float(np.abs(frames[k + 1].astype(int) - frames[k]).mean()) for k in (0, 60)]
+    assert min(d) > 0.5
+    with pytest.raises(ConfigError, match="seed"):
+        video_model("nose")

@@ -71,11 +71,11 @@ def compare(
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--model", default="layout", help="layout | seed (the patient scene's model)")
+    ap.add_argument("--model", default="seed", help="seed (the patient scene's model, the default) | layout")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plane", default="skin", help="the seed model's brightness: skin | luma | skin_surface")
     ap.add_argument("--hfov", type=float, default=40.0)
-    ap.add_argument("--depth", type=float, nargs=2, default=(0.4, 1.6))
+    ap.add_argument("--depth", type=float, nargs=2, default=(0.3, 1.0))
     ap.add_argument("--generations", type=int, default=15)
     ap.add_argument("--csv", default="", help="write the GA's rows here")
     a = ap.parse_args()

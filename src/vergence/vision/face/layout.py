@@ -23,12 +23,19 @@ The proportions are textbook ones (eyes a third of the way down a face box and 0
 the mouth 0.4 W below the eyes), not fitted to any one face. Each area's points share the
 area's weight (:data:`AREAS`), so a large area does not outvote a small one. Per image
 F_c = weighted mean p(S_in) − weighted mean p(S_out), scaled by the shares seen, F = max(0,
-(F_L + F_R)/2): eq. 18 with means, as in :mod:`vergence.vision.face.model`.
+(F_L + F_R)/2): eq. 18 with means, as in :mod:`vergence.vision.face.model`
+(``score = "contrast"``); by default (``score = "ncc"``) that contrast is taken against the
+spread of the brightness within the areas (a correlation, gain- and offset-free), the surface
+gated by skin colour, each point reading a blur-pyramid level matched to its spacing.
 
-Why the inner structure fixes size and centre: a face box 20 % too large puts the side
-stripes on the cheeks' edges and the eyes' points on the brows' skin; one shifted by 10 %
-puts an eye's points on the bridge of the nose. Neither the forehead nor the hair appears in
-the model at all, so they cannot pull it.
+What was measured (``benchmarks/face_landscape.py``, ``benchmarks/face_recorded.py``,
+``benchmarks/face_video.py --model layout``; docs/patient.md): it does **not** do better than
+the seed model. On the recorded ``carphone`` video its best pose is a "hair alias" (the
+eyes' stripe on the hair, the mouth's on the eyes) 41-44 % of the face width above the face;
+on the astronaut video its fitness has a minimum at the true size (her blond hair is bright
+where the side stripes expect dark). It is kept, opt-in (``video_model("layout")``), as the
+measured negative result of a hand-laid brightness layout, and as the kernel (correlation
+score, skin gate, blur pyramid) for a layout learned from data.
 """
 
 from __future__ import annotations
@@ -115,11 +122,12 @@ class MeanFaceLayout:
     """The surface and the stripes taken from the mean of 100 faces (scikit-image's LFW
     subset, 25 x 25 crops of 100 different people, mirrored and averaged): a point of the
     crop grid is surface (S_in) where the mean face is brighter than its own mean, stripe
-    (S_out) where darker, weighted by how much. The crop's box is put on the face-box
-    convention of :class:`FaceLayout` by ``box`` = (centre x, centre y, width) of the
-    frontal-face box in crop units (crop width 1, origin at the crop centre), measured once
-    on the astronaut photo (:func:`calibrate_mean_face`; a different person from any test
-    video)."""
+    (S_out) where darker, weighted by how much. ``box`` = (centre x, centre y, width) of the
+    face box in crop units (crop width 1, origin at the crop centre); the default takes the
+    crop as the box. Measured (``benchmarks/face_landscape.py --model meanface``): the mean
+    face is too smooth to tell a face from a bright shirt between dark lapels; on the
+    carphone video its best pose is on the neck.
+    """
 
     width: float = 0.15
     box: tuple[float, float, float] = (0.0, 0.0, 1.0)

@@ -28,21 +28,24 @@ def main() -> None:
     a = ap.parse_args()
     from vergence.experiments.humanoid import screw
 
-    cases = [False, True] if a.miscalibrated else [False]
+    # (mis-calibrated, stereo self-calibration): the seed's EKF, and ours with the stereo scales
+    cases = [(False, False), (False, True)] + ([(True, False), (True, True)] if a.miscalibrated else [])
     print(
         f"{'cameras':14s} {'pos RMS mm':>10s} {'ori RMS rad':>11s} {'fit SE mm':>9s} {'fit SE rad':>10s}"
         f" {'truth SE mm':>11s} {'truth SE rad':>12s} {'valid/frames':>12s} {'wall s':>7s}"
     )
-    for mis in cases:
+    for mis, sc in cases:
         t0 = time.perf_counter()
-        r = screw(a.seed, miscalibrated=mis)
+        r = screw(a.seed, miscalibrated=mis, self_calibrate=sc)
+        name = ("mis-cal." if mis else "calibrated") + (" +sc" if sc else "")
         print(
-            f"{'mis-calibrated' if mis else 'calibrated':14s} {r.pos_rms_mm:10.2f} {r.ori_rms_rad:11.4f} "
+            f"{name:14s} {r.pos_rms_mm:10.2f} {r.ori_rms_rad:11.4f} "
             f"{r.fit_se_pos_mm:9.2f} {r.fit_se_ang_rad:10.4f} {r.truth_fit_se_pos_mm:11.2f} "
             f"{r.truth_fit_se_ang_rad:12.4f} {r.valid_frames:5d}/{r.frames:<6d} "
             f"{time.perf_counter() - t0:7.1f}"
         )
     print("target: pos RMS <= 1 mm, ori RMS <= 0.02 rad (against truth); seed 004: fit SE ~2 mm, ~0.04 rad")
+    print("+sc: the EKF also estimates the stereo scales (humanoid.self_calibrate, used for stacking)")
 
 
 if __name__ == "__main__":

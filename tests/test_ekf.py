@@ -130,3 +130,56 @@ def test_seed_diagonal_R_option(diag: bool) -> None:
     C = triangulation_cov(SM, (200.0, 120.0), (140.0, 120.0), 0.3)
     ekf.update(G, _meas(rho, 0.0002, rng), [C] * 7, iterations=10)
     assert np.linalg.norm(ekf.x[:3] - rho[:3]) < 2e-3
+
+
+def test_scale_jacobian_matches_finite_differences() -> None:
+    ekf = GripperEKF(camera_scale=True)
+    ekf.R_BC = H_CB(0.3, -0.8)
+    x = np.concatenate([[0.05, 0.1, 0.5, 0.4, -0.3, 1.2], np.zeros(6), [0.95, 0.9]])
+    _, H = ekf.measure_full(x, G)
+    for k in (0, 1, 2, 3, 4, 5, 12, 13):
+        e = np.zeros(14)
+        e[k] = 1e-7
+        num = (ekf.measure_full(x + e, G)[0] - ekf.measure_full(x - e, G)[0]).ravel() / 2e-7
+        np.testing.assert_allclose(H[:, k], num, atol=1e-6)
+
+
+def test_stereo_scales_self_calibrate_from_the_led_shape() -> None:
+    """A 5 % wrong baseline and focal length squash every reconstructed point by S (module
+    docstring); the filter with camera_scale recovers S from the LEDs' known shape, its pose is
+    metric, and a block point measured through the same wrong model is corrected by it."""
+    rng = np.random.default_rng(7)
+    true = StereoModel(b=0.105, f=420.0, cx=159.5, cy=119.5)  # the cameras as they are
+    R_BC = H_CB(0.1, -0.8)
+
+    def through_model(p_B: np.ndarray) -> np.ndarray:
+        """Pixels of the true cameras (0.3 px noise), triangulated with the nominal model SM."""
+        p_C = p_B @ R_BC
+        ul, ur = project(true, p_C)
+        ul, ur = ul + rng.normal(0, 0.3, ul.shape), ur + rng.normal(0, 0.3, ur.shape)
+        back = np.array([triangulate(SM, tuple(a), tuple(b)) for a, b in zip(ul, ur, strict=True)])
+        return back @ R_BC.T
+
+    plain, scaled = GripperEKF(), GripperEKF(camera_scale=True)
+    for ekf in (plain, scaled):
+        ekf.R_BC = R_BC
+    rho0 = np.array([0.02, 0.25, 0.45, 0.3, 0.2, -0.4])
+    C = triangulation_cov(SM, (180.0, 130.0), (120.0, 130.0), 0.3)
+    for k in range(200):
+        t = 0.04 * k
+        rho = rho0 + np.array([0, 0, 0, 0.6 * np.sin(0.5 * t), 0.4 * np.sin(0.3 * t), 0.5 * np.sin(0.4 * t)])
+        T = pose_matrix(rho)
+        z = through_model(G @ T[:3, :3].T + T[:3, 3])
+        for ekf in (plain, scaled):
+            if k == 0:
+                ekf.initialize(t, z[0])
+                ekf.update(G, z, [C] * 7, iterations=15)
+            else:
+                ekf.predict(t)
+                ekf.update(G, z, [C] * 7)
+    np.testing.assert_allclose(scaled.scales(), [0.1 / 0.105, 0.1 * 400 / (0.105 * 420)], atol=0.005)
+    assert np.linalg.norm(scaled.x[:3] - rho[:3]) < 3e-3
+    assert np.linalg.norm(plain.x[:3] - rho[:3]) > 10e-3  # the uncorrected pose is centimetres off
+    spot = np.array([0.05, 0.30, 0.50])  # a block's spot seen in the same frame
+    assert np.linalg.norm(scaled.correct(through_model(spot[None])[0]) - spot) < 3e-3
+    np.testing.assert_allclose(plain.correct(spot), spot)

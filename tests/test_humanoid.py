@@ -212,3 +212,39 @@ def test_reproduce_quick_humanoid_section_and_summary_keys(tmp_path) -> None:
     assert s["humanoid.stacking.trials"] == 0 and s["humanoid.stacking.successes"] is None
     assert "humanoid.stacking.open_loop_successes" in s
     assert (report / "humanoid_screw.png").stat().st_size > 5000
+
+
+def test_stereo_self_calibration_on_rendered_images_makes_the_pose_metric() -> None:
+    """With a 5 % wrong baseline and focal length, the seed's EKF puts the gripper centimetres
+    from where it is (every point is squashed by the camera model); with
+    ``humanoid.self_calibrate`` the filter finds the two stereo scales from the LEDs' known shape
+    (against the drawn truth) and its pose is metric (the spots' correction: tests/test_ekf.py)."""
+    from vergence.taps import FrameEvent
+
+    class Last:
+        def start(self, system: object) -> None:
+            self.sy = system
+
+        def frame(self, ev: FrameEvent) -> None:
+            self.ev = ev
+
+        def close(self, reason: str) -> None:
+            """Nothing to release."""
+
+    errs = {}
+    for sc in (False, True):
+        loop = ClosedLoop(_cfg("hold", 2.8, miscalibrated=True, self_calibrate=sc))
+        tap = Last()
+        try:
+            res = loop.run(None, taps=[tap])
+        finally:
+            loop.close()
+        est = tap.ev.estimate
+        assert est.valid
+        T_BW = np.linalg.inv(tap.sy.extra["nominal"].site_pose("head_base"))
+        errs[sc] = float(np.linalg.norm(est.T_ref_target[:3, 3] - (T_BW @ tap.ev.truth)[:3, 3]))
+        if sc:
+            np.testing.assert_allclose(est.stereo_scale, res.outcome["stereo_scale_true"], atol=0.02)
+        else:
+            np.testing.assert_allclose(est.stereo_scale, [1.0, 1.0])
+    assert errs[False] > 0.02 and errs[True] < 0.006, errs

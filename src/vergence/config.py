@@ -227,6 +227,9 @@ class HumanoidSection(_M):
     max_speed: float = Field(0.08, gt=0, le=0.5, description="gripper speed cap (m/s)")
     max_rate: float = Field(0.8, gt=0, le=3.0, description="gripper rotation-rate cap (rad/s)")
     screw_seconds: float = Field(7.0, gt=0, le=8.0, description="length of the screw (Fig. 5: 7 s)")
+    self_calibrate: bool | None = Field(
+        None, description="the EKF also estimates the stereo scales (baseline, focal length) from "
+        "the gripper's known LED shape; None: on for stacking, off for the screw (the seed's EKF)")
 
 
 class PatientSection(_M):

@@ -41,7 +41,9 @@ def humanoid_config(
     duration: float | None = None,
     **humanoid: Any,
 ) -> RunConfig:
-    """A run of the humanoid (25 Hz frames, as the seed's PAL cameras)."""
+    """A run of the humanoid (25 Hz frames, as the seed's PAL cameras). The screw (Fig. 5, a
+    tracking experiment) runs the seed's EKF unless ``self_calibrate`` is given: in its 7 s the
+    LEDs it shows fix the depth scale to only about 1 % (5 mm at 0.5 m of absolute depth)."""
     dur = duration if duration is not None else {"screw": 12.0, "stack": 90.0, "hold": 3.0}[task]
     return config_from_dict(
         {
@@ -112,7 +114,9 @@ def _rho(T: F64) -> F64:
     return np.concatenate([T[:3, 3], euler_from_R(T[:3, :3])])
 
 
-def screw(seed: int = 0, miscalibrated: bool = False, out: str | None = None) -> ScrewResult:
+def screw(
+    seed: int = 0, miscalibrated: bool = False, out: str | None = None, self_calibrate: bool = False
+) -> ScrewResult:
     """Run the screw task and score the EKF's gripper pose over the 7 s screw.
 
     Truth: the true gripper frame in B. The seed's figure: lines through the ramping
@@ -120,7 +124,7 @@ def screw(seed: int = 0, miscalibrated: bool = False, out: str | None = None) ->
     their standard errors, computed on the estimate and, for reference, on the truth itself
     (the servo's own departure from a perfect screw).
     """
-    cfg = humanoid_config("screw", seed, miscalibrated=miscalibrated)
+    cfg = humanoid_config("screw", seed, miscalibrated=miscalibrated, self_calibrate=self_calibrate)
     loop = ClosedLoop(cfg)
     log = _FrameLog()
     try:
@@ -204,6 +208,10 @@ class StackTrial:
     clamps: int
     log: list[str]
     events: list[str]
+    stereo_scale: list[float] = field(default_factory=lambda: [1.0, 1.0])
+    """The EKF's stereo scales at the end (measured over true: across, in depth)."""
+    stereo_scale_true: list[float] = field(default_factory=lambda: [1.0, 1.0])
+    """What they should be (from the drawn mis-calibration)."""
 
 
 def stack_trial(
@@ -235,6 +243,8 @@ def stack_trial(
         clamps=n_clamps,
         log=list(o.get("log", [])),
         events=list(o.get("events", [])),
+        stereo_scale=[float(v) for v in o.get("stereo_scale", [1.0, 1.0])],
+        stereo_scale_true=[float(v) for v in o.get("stereo_scale_true", [1.0, 1.0])],
     )
 
 

@@ -337,7 +337,7 @@ class HumanoidScene:
         gap = self.gap()
         if self.held is not None:
             if gap > 2 * BLOCK_RADIUS + 0.004:
-                self.log.events.append(f"t={t:.2f} s: released {self.held}")
+                self.log.events.append(f"t={t:.2f} s: released {self.held}{self._placement(self.held)}")
                 self.held = None
             else:
                 self.set_block(self.held, T_WG @ self.rel)
@@ -350,6 +350,28 @@ class HumanoidScene:
         if self._k % 5 == 0:
             self._check(t, T_WG)
         return T_WG
+
+    def _placement(self, b: str) -> str:
+        """Where a block is let go, by the truth: above which block (or the table), how far off
+        that block's axis and how high its bottom is above the other's top."""
+        T = self.block_pose(b)
+        p = T[:3, 3]
+        tilt = float(np.degrees(np.arccos(np.clip(T[2, 2], -1, 1))))
+        # the highest block under it (its axis within a diameter)
+        under = [
+            (float(self.block_pose(o)[2, 3]), float(np.hypot(*(p[:2] - self.block_pose(o)[:2, 3]))), o)
+            for o in BLOCKS
+            if o != b and self.block_pose(o)[2, 3] < p[2]
+        ]
+        under = [u for u in under if u[1] < 2 * BLOCK_RADIUS]
+        if under:
+            z, off, o = max(under)
+            drop = float(p[2] - z - BLOCK_HEIGHT)
+            return (
+                f" over {o}: {off * 1e3:.1f} mm off its axis, {drop * 1e3:+.1f} mm above it, "
+                f"tilt {tilt:.1f} deg"
+            )
+        return f" over the table, {(p[2] - BLOCK_HEIGHT / 2) * 1e3:+.1f} mm above it"
 
     def _try_grasp(self, t: float, T_WG: F64) -> None:
         T_GW = inv_T(T_WG)
@@ -581,7 +603,12 @@ def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
     trk = (
         tracker
         if tracker is not None
-        else GripperTracker(gripper_model(nominal), leds, grip=lambda: float(robot.state().q[grip]))
+        else GripperTracker(
+            gripper_model(nominal),
+            leds,
+            grip=lambda: float(robot.state().q[grip]),
+            camera_scale=hs.task == "stack" if hs.self_calibrate is None else hs.self_calibrate,
+        )
     )
     T_WB = nominal.site_pose("head_base")
     source = HumanoidSource(world, hs, T_WB)
@@ -607,6 +634,8 @@ def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
         "loop": hs.loop,
         "layout": layout,  # type: ignore[method-assign]
         "miscalibration": mis.describe(),
+        # what the EKF's stereo scales should find (measured over true, eq. 7-8 with the model)
+        "stereo_scale_true": [1 / mis.baseline_scale, 1 / (mis.baseline_scale * mis.focal_scale)],
         **controller.outcome(),
         **(scene.outcome() if hs.task == "stack" else {}),
     }

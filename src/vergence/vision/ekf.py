@@ -19,6 +19,17 @@ same measurements do), and the filter here is 12 states and a few dozen lines of
 
 The seed's Euler angles are singular at θ = ±90° (the gripper's x axis along B's z): the tasks
 keep away from it (see :mod:`vergence.tasks.humanoid`).
+
+Stereo self-calibration (``camera_scale=True``, our extension of the seed's continuous
+calibration): a wrong baseline or focal length in the model that turns pixels into points
+(eq. 7-8) maps every true point ``p^C`` to ``S p^C``, exactly and linearly, with
+``S = diag(c_l, c_l, c_d)`` in the camera frame (``c_l = b/b_true`` across, ``c_d =
+f b/(f_true b_true)`` in depth). The gripper's LEDs have a known rigid shape, so the two scales
+are observable from how the measured constellation is squashed: the state grows by
+``c = [c_l, c_d]`` (a random walk of :attr:`EKFNoise.scale` per frame, kept across restarts)
+and eq. 14 becomes ``M(x) = H_C^B S(c) H_B^C H_G^B(ρ) g_i^G``. The pose is then metric, and
+:meth:`GripperEKF.correct` undoes ``S`` on any other point measured in the same frame (the
+blocks' spots), so a target and the gripper are both metric, not only alike.
 """
 
 from __future__ import annotations
@@ -88,19 +99,37 @@ class EKFNoise:
     """σ of the Euler-rate change per frame (rad/s)."""
     pixel: float = 0.5
     """σ of a feature's centroid (px), propagated through eq. 8 into R."""
+    scale: float = 2e-4
+    """σ of each stereo scale's change per frame (``camera_scale``; calibration drifts little)."""
+    scale0: float = 0.1
+    """σ of the stereo scales before the first fit (10 %)."""
 
 
 class GripperEKF:
-    """Eq. 10-14 over ``n`` model points."""
+    """Eq. 10-14 over ``n`` model points; with ``camera_scale`` also the stereo scales ``c``
+    (state 14: ``[ρ, ρ̇, c_l, c_d]``, see the module docstring)."""
 
-    def __init__(self, noise: EKFNoise | None = None, diagonal_R: bool = False) -> None:
+    SCALE_RANGE = (0.75, 1.33)
+    """The stereo scales are kept inside this range (a 25 % camera model error at most)."""
+
+    def __init__(
+        self, noise: EKFNoise | None = None, diagonal_R: bool = False, camera_scale: bool = False
+    ) -> None:
         self.noise = noise or EKFNoise()
         self.diagonal_R = diagonal_R
-        self.x = np.zeros(12)
-        self.P = np.eye(12)
+        self.camera_scale = camera_scale
+        self.ns = 14 if camera_scale else 12
+        self.x = np.zeros(self.ns)
+        self.P = np.eye(self.ns)
         nz = self.noise
-        self.Q = np.diag([nz.pos**2] * 3 + [nz.ang**2] * 3 + [nz.vel**2] * 3 + [nz.rate**2] * 3)
+        q = [nz.pos**2] * 3 + [nz.ang**2] * 3 + [nz.vel**2] * 3 + [nz.rate**2] * 3
+        self.Q = np.diag(q + [nz.scale**2] * (self.ns - 12))
         self.t: float | None = None
+        self.R_BC = np.eye(3)
+        """The cameras' orientation in B of the frame being fused (eq. 9; ``camera_scale``)."""
+        if camera_scale:
+            self.x[12:] = 1.0
+            self.P[12:, 12:] = np.eye(2) * nz.scale0**2
 
     # --- model -----------------------------------------------------------------------------
     @staticmethod
@@ -118,12 +147,53 @@ class GripperEKF:
                 H[r, 3 + k] = dR[k] @ g_G[i]
         return m, H
 
+    def scales(self) -> F64:
+        """``[c_l, c_d]`` (ones without ``camera_scale``)."""
+        return self.x[12:14].copy() if self.camera_scale else np.ones(2)
+
+    def _S_B(self, c: F64) -> F64:
+        """``S(c)`` in B: ``H_C^B diag(c_l, c_l, c_d) H_B^C``."""
+        return (self.R_BC * np.array([c[0], c[0], c[1]])) @ self.R_BC.T
+
+    def measure_full(self, x: F64, g_G: F64) -> tuple[F64, F64]:
+        """The measured (scaled) model points and the (3n, ns) Jacobian of the whole state."""
+        m, H6 = self.measure(x[:6], g_G)
+        n = len(g_G)
+        H = np.zeros((3 * n, self.ns))
+        if not self.camera_scale:
+            H[:, :12] = H6
+            return m, H
+        A = self._S_B(x[12:14])
+        El = (self.R_BC * np.array([1.0, 1.0, 0.0])) @ self.R_BC.T
+        Ed = (self.R_BC * np.array([0.0, 0.0, 1.0])) @ self.R_BC.T
+        for i in range(n):
+            r = slice(3 * i, 3 * i + 3)
+            H[r, :12] = A @ H6[r]
+            H[r, 12] = El @ m[i]
+            H[r, 13] = Ed @ m[i]
+        return m @ A.T, H
+
+    def predicted(self, g_G: F64) -> F64:
+        """The model points where the cameras' model will measure them (projection windows)."""
+        return self.measure_full(self.x, g_G)[0]
+
+    def correct(self, p_B: F64) -> F64:
+        """A point measured through the camera model in this frame, made metric: ``S(c)⁻¹ p``."""
+        if not self.camera_scale:
+            return np.asarray(p_B, dtype=np.float64).copy()
+        c = self.x[12:14]
+        return (self.R_BC * np.array([1 / c[0], 1 / c[0], 1 / c[1]])) @ self.R_BC.T @ p_B
+
     # --- filter ----------------------------------------------------------------------------
     def initialize(self, t: float, p0: F64, pos_sigma: float = 0.05, ang_sigma: float = 2.0) -> None:
-        """The seed's start: translation at a measured gripper point, every other element 0."""
-        self.x = np.zeros(12)
+        """The seed's start: translation at a measured gripper point, every other element 0
+        (the stereo scales, a calibration, are kept with their covariance)."""
+        c, Pc = self.x[12:].copy(), self.P[12:, 12:].copy()
+        self.x = np.zeros(self.ns)
         self.x[:3] = p0
-        self.P = np.diag([pos_sigma**2] * 3 + [ang_sigma**2] * 3 + [0.05**2] * 3 + [0.2**2] * 3)
+        self.P = np.zeros((self.ns, self.ns))
+        self.P[:12, :12] = np.diag([pos_sigma**2] * 3 + [ang_sigma**2] * 3 + [0.05**2] * 3 + [0.2**2] * 3)
+        self.x[12:], self.P[12:, 12:] = c, Pc
         self.t = t
 
     def predict(self, t: float) -> None:
@@ -134,8 +204,8 @@ class GripperEKF:
         dt = t - self.t
         if dt <= 0:
             return
-        F = np.eye(12)
-        F[:6, 6:] = dt * np.eye(6)
+        F = np.eye(self.ns)
+        F[:6, 6:12] = dt * np.eye(6)
         self.x = F @ self.x
         self.P = F @ self.P @ F.T + self.Q
         self.t = t
@@ -161,7 +231,7 @@ class GripperEKF:
         x_i = x_prior.copy()
         K = H = None
         for _ in range(max(1, iterations)):
-            m, H = self.measure(x_i[:6], g_G)
+            m, H = self.measure_full(x_i, g_G)
             res = np.where(seen[:, None], z - m, 0.0).ravel()
             S = H @ P_prior @ H.T + R
             K = np.linalg.solve(S, H @ P_prior).T
@@ -169,10 +239,12 @@ class GripperEKF:
             x_i = x_prior + K @ (res - H @ (x_prior - x_i))
         assert K is not None and H is not None
         self.x = x_i
-        IKH = np.eye(12) - K @ H
+        IKH = np.eye(self.ns) - K @ H
         self.P = IKH @ P_prior @ IKH.T + K @ R @ K.T  # Joseph form
         self.x[3:6] = (self.x[3:6] + np.pi) % (2 * np.pi) - np.pi
-        m, _ = self.measure(self.x[:6], g_G)
+        if self.camera_scale:
+            self.x[12:] = np.clip(self.x[12:], *self.SCALE_RANGE)
+        m, _ = self.measure_full(self.x, g_G)
         return np.where(seen[:, None], z - m, np.nan)
 
     @property

@@ -24,7 +24,7 @@ cameras); the grasp width from the gripper encoder. Never the truth.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -96,6 +96,9 @@ class GripperEstimate(PoseEstimate):
     """"startup" (LEDs flashing), "track" (the filter runs)."""
     rho: F64 = field(default_factory=lambda: np.full(6, np.nan))
     """The filter's ρ = [X, Y, Z, φ, θ, ψ] (eq. 10)."""
+    stereo_scale: F64 = field(default_factory=lambda: np.ones(2))
+    """The filter's stereo scales ``[c_l, c_d]`` (measured over true; ones without
+    self-calibration): the spots and the pose here are already corrected by them."""
 
 
 def _stereo_model(frame: StereoFrame) -> tuple[StereoModel, F64]:
@@ -137,6 +140,7 @@ class GripperTracker:
         init_tol: float = 0.010,
         lost_frames: int = 6,
         min_fill: float = 0.75,
+        camera_scale: bool = False,
     ) -> None:
         self.model = model
         self.leds = leds
@@ -148,11 +152,13 @@ class GripperTracker:
         self.lost_frames = lost_frames
         self.min_fill = min_fill
         self.init_rms = float("nan")
-        self.ekf = GripperEKF(self.noise)
+        self.camera_scale = camera_scale
+        self.ekf = GripperEKF(self.noise, camera_scale=camera_scale)
         self.reset()
 
     # --- life cycle --------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
+        self.ekf = GripperEKF(self.noise, camera_scale=self.camera_scale)
         self.phase = "startup"
         self._flash = 0
         self._flash_meas: dict[int, PointMeasurement] = {}
@@ -169,8 +175,11 @@ class GripperTracker:
     # --- one frame -----------------------------------------------------------------------
     def update(self, frame: StereoFrame) -> GripperEstimate:
         sm, R_BC = _stereo_model(frame)
+        self.ekf.R_BC = R_BC
         hsv_l, hsv_r = to_hsv(frame.left), to_hsv(frame.right)
         spots = measure_spots(hsv_l, hsv_r, sm, R_BC)
+        if self.camera_scale:  # the spots made metric by the scales the LEDs calibrate
+            spots = {n: replace(sp, p_B=self.ekf.correct(sp.p_B)) for n, sp in spots.items()}
         if self.phase == "startup":
             return self._startup(frame, sm, R_BC, hsv_l, hsv_r, spots)
         return self._track(frame, sm, R_BC, hsv_l, hsv_r, spots)
@@ -223,7 +232,8 @@ class GripperTracker:
         for i, pm in meas.items():
             z[i] = pm.p_B
             covs[i] = pm.cov_B
-        first = meas[min(meas)].p_B
+        first = self.ekf.correct(meas[min(meas)].p_B)
+        c, Pc = self.ekf.x[12:].copy(), self.ekf.P[12:, 12:].copy()
         starts = [np.zeros(3)] + [
             np.array([a, b, c])
             for a in (0.0, np.pi / 2, np.pi, -np.pi / 2)
@@ -232,6 +242,7 @@ class GripperTracker:
         ]
         best: tuple[float, F64, F64] | None = None
         for ang in starts:
+            self.ekf.x[12:], self.ekf.P[12:, 12:] = c, Pc
             self.ekf.initialize(t, first)
             self.ekf.x[3:6] = ang
             res = self.ekf.update(g, z, covs, iterations=15)
@@ -244,7 +255,7 @@ class GripperTracker:
         rms, x, P = best
         self.init_rms = rms
         self.ekf.x, self.ekf.P = x, P
-        self.ekf.x[6:] = 0.0
+        self.ekf.x[6:12] = 0.0
         self.ekf.t = t
         return rms < self.init_tol
 
@@ -265,7 +276,7 @@ class GripperTracker:
         n_B = mdl.normals @ R.T
         view = -p_B / np.linalg.norm(p_B, axis=1, keepdims=True)  # towards the cameras' midpoint
         facing = np.sum(n_B * view, axis=1) > -0.35  # LEDs stand proud of their faces
-        p_C = p_B @ R_BC  # R_BC^T p
+        p_C = ekf.predicted(g) @ R_BC  # R_BC^T p, where the camera model will measure them
         uv_l, uv_r = project(sm, p_C)
         min_area = np.array([self._min_area(sm, float(z)) for z in p_C[:, 2]])
         left = self._associate(hsv_l, uv_l, facing, min_area)
@@ -335,6 +346,7 @@ class GripperTracker:
     def _estimate(self, t: float, k: int, spots: dict[str, SpotSeen], reason: str) -> GripperEstimate:
         x = self.ekf.x
         R = euler_R(*x[3:6])
+
         return GripperEstimate(
             t,
             x[:3].copy(),
@@ -346,6 +358,7 @@ class GripperTracker:
             leds_matched=k,
             phase=self.phase,
             rho=x[:6].copy(),
+            stereo_scale=self.ekf.scales(),
         )
 
 

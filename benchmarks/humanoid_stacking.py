@@ -3,11 +3,13 @@ initial pose error, in random layouts with random mis-calibrations (hand-eye 10 
 camera baseline and focal length 5 %, arm link lengths 5 %, joint zeros up to 1 deg), by the
 EKF loop and by the open-loop "look once, then move" baseline on the same seeds.
 
-Prints one line per trial (success by the truth, or the reason it failed), then per loop the
+Prints one line per trial (success by the truth, or the reason it failed; for the EKF loop
+the stereo scales it estimated beside the true ones; for a failure the truth's grasp and
+release events: how far off-centre each block was grasped, where it was let go), then per loop the
 successes, the deepest a held block was pushed into the table or a block, the lowest point
 the gripper reached, and the safety layer's clamp count.
 
-    python benchmarks/humanoid_stacking.py [--trials 20] [--jobs 2] [--loops ekf,open_loop]
+    python benchmarks/humanoid_stacking.py [--trials 20] [--jobs 2] [--loops ekf,open_loop] [--events]
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--loops", default="ekf,open_loop")
     ap.add_argument("--calibrated", action="store_true", help="no mis-calibration")
+    ap.add_argument("--events", action="store_true", help="every trial's grasps and releases")
     a = ap.parse_args()
     from vergence.experiments.humanoid import StackTrial, stack_trials, summarize
 
@@ -35,6 +38,18 @@ def main() -> None:
             f"wall {t.wall_s:5.1f} s  {t.reason}",
             flush=True,
         )
+        if t.loop == "ekf":
+            sc, tr = t.stereo_scale, t.stereo_scale_true
+            print(
+                f"    stereo scales (across, depth) {sc[0]:.3f}/{sc[1]:.3f}, true {tr[0]:.3f}/{tr[1]:.3f}",
+                flush=True,
+            )
+        if a.events or not t.stacked:
+            for e in t.events:  # the truth's grasps (off-centre) and releases (where the block went)
+                print(f"    {e}", flush=True)
+            if not t.stacked:
+                for line in t.log[-4:]:
+                    print(f"    controller: {line}", flush=True)
 
     t0 = time.perf_counter()
     trials = stack_trials(

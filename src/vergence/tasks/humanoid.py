@@ -218,6 +218,8 @@ class HumanoidController:
         self.t = 0.0
         self.t_valid = 0.0
         """Last time the gripper estimate was usable."""
+        self.stereo_scale = np.ones(2)
+        """The tracker's latest stereo scales (measured over true: across, in depth)."""
 
     # --- Controller protocol ---------------------------------------------------------------
     def observe(self, obs: Observation | None, state: JointState) -> None:
@@ -226,6 +228,7 @@ class HumanoidController:
         est = obs.estimate if obs is not None else None
         if isinstance(est, GripperEstimate):
             self._spots(est, state)
+            self.stereo_scale = est.stereo_scale
         if self.loop == "open_loop":
             self.T_BG = self.arm.T_BG()
         else:
@@ -265,6 +268,7 @@ class HumanoidController:
             "failure": self.failure,
             "phase": self.st.phase,
             "log": list(self.st.log),
+            "stereo_scale": [float(v) for v in self.stereo_scale],
         }
         if self.screw_window is not None:
             out["screw_window"] = list(self.screw_window)
@@ -442,7 +446,9 @@ class HumanoidController:
             assert st.hold_B is not None
             self.goal = Goal(st.hold_B, np.zeros(3), R_TOP_DOWN)
             self._look_at_gripper()
-            if self._converged(0.005, 0.05):
+            # the lift only has to clear the other blocks: after 3 s the last millimetres may
+            # be held back by a joint at its limit (the true arm is not the model's)
+            if self._converged(0.005 if self._elapsed() < 3.0 else 0.025, 0.05):
                 self._phase("examine" if self.loop == "ekf" else "carry")
                 # turning the block towards the head swings the wrist away from it: examine
                 # the block EXAMINE_IN nearer the head so the arm stays inside its reach

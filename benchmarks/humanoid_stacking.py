@@ -61,6 +61,12 @@ def main() -> None:
             f"{s['max_penetration_mm']:.2f} mm; lowest gripper point {s['min_gripper_z_mm']:.1f} mm above "
             f"the table top; safety clamps {s['clamps']}"
         )
+        if lp == "ekf":
+            print(
+                f"   stacked runs: largest axis offset to the block below {s['max_offset_stacked_mm']:.1f} "
+                f"mm (success: < 17.6 mm, resting within 4 mm, tilt < 10 deg); stereo scales off the truth "
+                f"by {s['max_stereo_scale_err']:.4f} at most"
+            )
         for seed, why in s["failures"].items():
             print(f"   seed {seed}: {why}")
     print(f"wall {time.perf_counter() - t0:.0f} s, {a.jobs} jobs")

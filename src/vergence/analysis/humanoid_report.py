@@ -157,6 +157,21 @@ def humanoid_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -
     clamps = sum(int(o["_clamps"]) for o in allo)
     summary.put("humanoid.stacking.max_penetration_mm", pen)
     summary.put("humanoid.stacking.clamps", clamps)
+    ekf_o = [o for _s, ok, _w, o in per["ekf"] if ok]
+    off = max(
+        (float(o[k]["offset_mm"]) for o in ekf_o for k in ("blue_on_green", "yellow_on_blue") if k in o),
+        default=math.nan,
+    )
+    sc_err = max(
+        (
+            float(np.max(np.abs(np.subtract(o["stereo_scale"], o["stereo_scale_true"]))))
+            for _s, _ok, _w, o in per["ekf"]
+            if "stereo_scale" in o and "stereo_scale_true" in o
+        ),
+        default=math.nan,
+    )
+    summary.put("humanoid.stacking.max_offset_mm", off if math.isfinite(off) else None)
+    summary.put("humanoid.stacking.stereo_scale_err_max", sc_err if math.isfinite(sc_err) else None)
     lines += [
         "Each seed draws a block layout and a mis-calibration of the truth against the controller's "
         "model: hand-eye 10 mm and 5°, camera baseline and focal length ±5 %, arm link lengths ±5 %, "
@@ -168,6 +183,11 @@ def humanoid_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -
         "|---|---|---|",
         f"| EKF gripper tracking + look-then-move (the seed's) | {PAPER_STACK} | {succ} of {n} |",
         f"| open loop: look once, then move by the arm's model | – | {succ_ol} of {len(per['open_loop'])} |",
+        "",
+        f"Stacked by the EKF loop: the largest offset between a block's axis and the one below it "
+        f"{_f(off, 1)} mm (success allows 17.6 mm: 0.8 of the radius). The EKF's stereo scales "
+        f"(self-calibration from the gripper's LED shape) ended within {_f(sc_err, 4)} of the drawn "
+        "truth in every EKF run.",
         "",
         f"Deepest contact of a held block with the table or a block: {pen:.2f} mm; lowest point of the "
         f"gripper: {low:.1f} mm above the table top; safety-layer clamps over all runs: {clamps} "

@@ -205,6 +205,8 @@ class StackTrial:
     layout: dict[str, Any]
     max_penetration_mm: float
     min_gripper_z_mm: float
+    offsets_mm: list[float]
+    """Truth at the end: blue's axis off green's, yellow's off blue's (mm)."""
     clamps: int
     log: list[str]
     events: list[str]
@@ -240,6 +242,9 @@ def stack_trial(
         layout=dict(o.get("layout", {})),
         max_penetration_mm=float(max(o.get("max_penetration_mm", {"-": 0.0}).values())),
         min_gripper_z_mm=float(o.get("min_gripper_z_mm", np.nan)),
+        offsets_mm=[
+            float(o.get(k, {}).get("offset_mm", np.nan)) for k in ("blue_on_green", "yellow_on_blue")
+        ],
         clamps=n_clamps,
         log=list(o.get("log", [])),
         events=list(o.get("events", [])),
@@ -290,6 +295,10 @@ def summarize(trials: Sequence[StackTrial]) -> dict[str, Any]:
             "failures": {t.seed: t.reason for t in ts if not t.stacked},
             "max_penetration_mm": max(t.max_penetration_mm for t in ts),
             "min_gripper_z_mm": min(t.min_gripper_z_mm for t in ts),
+            "max_offset_stacked_mm": max((max(t.offsets_mm) for t in ts if t.stacked), default=float("nan")),
+            "max_stereo_scale_err": max(
+                float(np.max(np.abs(np.subtract(t.stereo_scale, t.stereo_scale_true)))) for t in ts
+            ),
             "clamps": sum(t.clamps for t in ts),
             "mean_sim_s": float(np.mean([t.sim_s for t in ts])),
         }

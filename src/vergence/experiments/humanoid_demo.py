@@ -2,7 +2,8 @@
 
 Writes into the demo folder: ``run.h5`` (the run file, with stereo snapshots every few seconds),
 ``humanoid_profile.png`` (the EKF's gripper error against the truth, the gripper's height with
-the task's phases, the head's pan/tilt, the grasp width), ``humanoid_sequence.png`` (left-camera
+the task's phases, the head's pan/tilt, the grasp width, the stereo scales the EKF estimates
+against the drawn truth), ``humanoid_sequence.png`` (left-camera
 snapshots with the estimated gripper model drawn over them, like seed 004's Figs. 4 and 6) and
 ``humanoid_final.png`` (an outside view of the scene at the end).
 """
@@ -56,7 +57,8 @@ def run_demo(
     cfg = demo_config(duration, seed, miscalibrated)
     loop = ClosedLoop(cfg)
     try:
-        res = loop.run(outdir / "run.h5")
+        tap = _ScaleTap()
+        res = loop.run(outdir / "run.h5", taps=[tap])
         sy = loop.system
         _final_view(sy.world, outdir / "humanoid_final.png")
         led_G = sy.tracker.model.points(0.0)  # type: ignore[attr-defined]
@@ -64,8 +66,8 @@ def run_demo(
         loop.close()
     rf = RunFile(outdir / "run.h5")
     stacked, why = judge(res.outcome, duration)
-    err = _profile(rf, res.outcome, outdir / "humanoid_profile.png")
-    _sequence(rf, np.asarray(led_G), outdir / "humanoid_sequence.png")
+    err = _profile(rf, res.outcome, outdir / "humanoid_profile.png", tap.rows)
+    _sequence(rf, np.asarray(led_G), outdir / "humanoid_sequence.png", tap.rows, cfg.humanoid.baseline)
     return {
         "stacked": stacked,
         "reason": why,
@@ -99,19 +101,51 @@ def _phases(outcome: dict[str, Any]) -> list[tuple[float, str]]:
     return out
 
 
-def _profile(rf: RunFile, outcome: dict[str, Any], path: Path) -> float:
+def _scales(ax: Any, scales: list[tuple[float, F64]], outcome: dict[str, Any]) -> None:
+    """The EKF's stereo scales over time against the drawn truth (dashed)."""
+    true = outcome.get("stereo_scale_true", [1.0, 1.0])
+    if scales:
+        ts = np.array([s[0] for s in scales])
+        cs = np.array([s[1] for s in scales])
+        for k, (name, col) in enumerate((("across c_l", "C0"), ("depth c_d", "C1"))):
+            ax.plot(ts, cs[:, k], color=col, lw=1, label=f"{name} (estimate)")
+            ax.axhline(true[k], color=col, ls="--", lw=0.8)
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_ylabel("stereo scale")
+    ax.set_title("stereo self-calibration: measured over true scale (dashed: the drawn truth)", fontsize=9)
+
+
+class _ScaleTap:
+    """Keeps the tracker's stereo scales of every valid frame (for the profile)."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, F64]] = []
+
+    def start(self, system: Any) -> None:
+        """Nothing to set up."""
+
+    def frame(self, ev: Any) -> None:
+        sc = getattr(ev.estimate, "stereo_scale", None)
+        if ev.estimate.valid and sc is not None:
+            self.rows.append((float(ev.t), np.asarray(sc, dtype=np.float64)))
+
+    def close(self, reason: str) -> None:
+        """Nothing to release."""
+
+
+def _profile(rf: RunFile, outcome: dict[str, Any], path: Path, scales: list[tuple[float, F64]]) -> float:
     tk = rf.tick
     t = tk["t"]
     est, true = tk["target_est"], tk["target_true"]
     ok = np.isfinite(est[:, 0])
     e = np.full(len(t), np.nan)
     e[ok] = np.linalg.norm(est[ok, :3] - true[ok, :3], axis=1) * 1e3
-    fig, ax = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    fig, ax = plt.subplots(5, 1, figsize=(8, 9.5), sharex=True)
     ax[0].plot(t, e, lw=1)
     ax[0].set_ylabel("EKF error (mm)")
-    ax[0].set_title("gripper position, EKF estimate against the truth (absolute: with a mis-calibrated\n"
-                    "camera model it carries the scale error, which the servo's relative errors cancel)",
-                    fontsize=9)
+    ax[0].set_yscale("log")
+    ax[0].set_title("gripper position, EKF estimate against the truth (absolute; until the stereo scales\n"
+                    "have converged it carries the camera model's scale error)", fontsize=9)
     ax[1].plot(t, true[:, 2] * 1e3, lw=1, label="truth")
     ax[1].plot(t, est[:, 2] * 1e3, lw=1, ls="--", label="estimate")
     ax[1].set_ylabel("gripper height (mm)")
@@ -128,14 +162,21 @@ def _profile(rf: RunFile, outcome: dict[str, Any], path: Path) -> float:
     grip = rf.joint_columns("q", "gripper")[:, 0]
     ax[3].plot(t, (0.070 - 2 * grip) * 1e3)
     ax[3].set_ylabel("grasp width ε (mm)")
-    ax[3].set_xlabel("time (s)")
+    _scales(ax[4], scales, outcome)
+    ax[4].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return float(np.sqrt(np.nanmean(e**2))) if ok.any() else float("nan")
 
 
-def _sequence(rf: RunFile, led_G: F64, path: Path) -> None:
+def _sequence(
+    rf: RunFile, led_G: F64, path: Path, scales: list[tuple[float, F64]] | None = None, baseline: float = 0.1
+) -> None:
+    """Left-camera snapshots with the EKF's gripper model drawn where the cameras' *model* sees
+    it: the metric estimate squashed by the stereo scales of that moment (the module docstring
+    of :mod:`vergence.vision.ekf`), then projected by the model's camera."""
+    ts = np.array([s[0] for s in scales]) if scales else np.zeros(0)
     snaps = sorted(
         (k for k in rf.images if k.startswith("snap") and k.endswith("_left")), key=lambda k: int(k[4:-5])
     )
@@ -160,6 +201,10 @@ def _sequence(rf: RunFile, led_G: F64, path: Path) -> None:
             T_cw = inv_T(np.asarray(at["T_world_cam"], dtype=np.float64))
             K = np.asarray(at["K"], dtype=np.float64)
             pts = transform_points(T_cw @ T_wg, np.vstack([led_G, [[0.0, 0.0, 0.0]]]))
+            if scales:
+                c = scales[int(np.argmin(np.abs(ts - float(at["t"]))))][1]
+                mid = pts - np.array([baseline / 2, 0.0, 0.0])  # about the cameras' midpoint
+                pts = mid * np.array([c[0], c[0], c[1]]) + np.array([baseline / 2, 0.0, 0.0])
             uv = (K @ (pts / pts[:, 2:3]).T).T[:, :2]
             a.plot(uv[:-1, 0], uv[:-1, 1], "o", mfc="none", mec="cyan", ms=6, mew=1)
             a.plot(uv[-1, 0], uv[-1, 1], "+", color="cyan", ms=8)

@@ -221,9 +221,14 @@ class GripperEKF:
                 R[r, r] = np.diag(np.diag(c)) if self.diagonal_R else c
         return R
 
-    def update(self, g_G: F64, z: F64, covs: list[F64 | None], iterations: int = 1) -> F64:
+    def update(
+        self, g_G: F64, z: F64, covs: list[F64 | None], iterations: int = 1, fit_scale: bool = True
+    ) -> F64:
         """Measurement update with model points ``g_G`` (n, 3) and measured ``z`` (n, 3) in B;
         ``covs[i]`` None = point i unmeasured. ``iterations`` > 1: iterated EKF (start-up).
+        ``fit_scale=False`` (``camera_scale`` only): the stereo scales are *considered* (their
+        uncertainty enters the pose's gain) but not updated (Schmidt-Kalman: their gain rows
+        set to zero, the covariance by the Joseph form, valid for any gain).
         Returns the (n, 3) residuals of the measured points after the update (NaN unmeasured)."""
         seen = np.array([c is not None for c in covs])
         R = self._R(covs)
@@ -235,6 +240,8 @@ class GripperEKF:
             res = np.where(seen[:, None], z - m, 0.0).ravel()
             S = H @ P_prior @ H.T + R
             K = np.linalg.solve(S, H @ P_prior).T
+            if self.camera_scale and not fit_scale:
+                K[12:] = 0.0
             # iterated EKF (Gauss-Newton on the same measurement): linearise at x_i
             x_i = x_prior + K @ (res - H @ (x_prior - x_i))
         assert K is not None and H is not None

@@ -123,6 +123,13 @@ def measure_spots(
     return out
 
 
+SCALE_MIN_LEDS = 4
+SCALE_MAX_SPEED = 0.05
+"""Gripper speed (m/s) up to which a frame teaches the stereo scales."""
+SCALE_MAX_RATE = 0.5
+"""Euler-angle rate (rad/s) up to which a frame teaches the stereo scales."""
+
+
 class GripperTracker:
     """LED start-up, EKF tracking and spot measurement: a
     :class:`~vergence.vision.tracker.PoseTracker` whose estimates are :class:`GripperEstimate`."""
@@ -245,7 +252,7 @@ class GripperTracker:
             self.ekf.x[12:], self.ekf.P[12:, 12:] = c, Pc
             self.ekf.initialize(t, first)
             self.ekf.x[3:6] = ang
-            res = self.ekf.update(g, z, covs, iterations=15)
+            res = self.ekf.update(g, z, covs, iterations=15, fit_scale=len(meas) >= SCALE_MIN_LEDS)
             rms = float(np.sqrt(np.nanmean(np.sum(res**2, axis=1))))
             if best is None or rms < best[0]:
                 best = (rms, self.ekf.x.copy(), self.ekf.P.copy())
@@ -294,13 +301,14 @@ class GripperTracker:
         k = sum(c is not None for c in covs)
         if k >= 3:
             x0, P0 = ekf.x.copy(), ekf.P.copy()
-            res = ekf.update(g, z, covs)
+            fit = self._fit_scale(k)
+            res = ekf.update(g, z, covs, fit_scale=fit)
             err = np.linalg.norm(res, axis=1)
             if k > 3 and np.nanmax(err) > 0.015:  # a wrong match: drop the worst point, redo
                 covs[int(np.nanargmax(err))] = None
                 k -= 1
                 ekf.x, ekf.P = x0, P0
-                ekf.update(g, z, covs)
+                ekf.update(g, z, covs, fit_scale=self._fit_scale(k))
             self._lost = 0
             return self._estimate(frame.t, k, spots, "")
         self._lost += 1
@@ -311,6 +319,17 @@ class GripperTracker:
             self._light_only(0)
             return self._invalid(frame.t, f"gripper lost ({k} LEDs matched): start-up again", spots)
         return self._invalid(frame.t, f"only {k} LEDs matched", spots)
+
+    def _fit_scale(self, k: int) -> bool:
+        """Learn the stereo scales from this frame? Only from 4 or more LEDs (3 leave one spare
+        equation for the two scales) on a gripper nearly still (a fast turn with a lagging
+        constant-velocity prediction or a wrong match is otherwise partly taken for a squash)."""
+        x = self.ekf.x
+        return (
+            k >= SCALE_MIN_LEDS
+            and float(np.linalg.norm(x[6:9])) < SCALE_MAX_SPEED
+            and float(np.linalg.norm(x[9:12])) < SCALE_MAX_RATE
+        )
 
     def _min_area(self, sm: StereoModel, depth: float) -> float:
         """Smallest blob taken for a whole LED at ``depth``: :attr:`min_fill` of its disc."""

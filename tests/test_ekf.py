@@ -186,8 +186,8 @@ def test_stereo_scales_self_calibrate_from_the_led_shape() -> None:
 
 
 def test_considered_scales_are_not_learnt_but_keep_the_covariance_valid() -> None:
-    """fit_scale=False (a fast-moving gripper): the pose is updated, the stereo scales are not,
-    and P stays symmetric positive definite (Joseph form with the scale gain rows zeroed)."""
+    """fit_scale=False (a fast-moving gripper): the pose is fitted, the stereo scales stay, P
+    stays symmetric positive definite; frames that may teach them then do."""
     rng = np.random.default_rng(8)
     ekf = GripperEKF(camera_scale=True)
     rho = np.array([0.05, 0.1, 0.5, 0.2, -0.1, 0.4])
@@ -197,5 +197,8 @@ def test_considered_scales_are_not_learnt_but_keep_the_covariance_valid() -> Non
     ekf.update(G, z, [np.eye(3) * 3e-4**2] * 7, iterations=10, fit_scale=False)
     np.testing.assert_allclose(ekf.scales(), [1.0, 1.0])
     assert np.allclose(ekf.P, ekf.P.T) and np.linalg.eigvalsh(ekf.P).min() > 0
-    ekf.update(G, z, [np.eye(3) * 3e-4**2] * 7, iterations=10)
-    assert np.all(ekf.scales() < 0.95)  # learnt once allowed
+    for k in range(1, 60):
+        ekf.predict(0.04 * k)
+        zk = 0.9 * (G @ T[:3, :3].T + T[:3, 3]) + rng.normal(0, 2e-4, G.shape)
+        ekf.update(G, zk, [np.eye(3) * 3e-4**2] * 7)
+    np.testing.assert_allclose(ekf.scales(), [0.9, 0.9], atol=0.01)  # learnt once allowed

@@ -228,7 +228,10 @@ class GripperEKF:
         ``covs[i]`` None = point i unmeasured. ``iterations`` > 1: iterated EKF (start-up).
         ``fit_scale=False`` (``camera_scale`` only): the stereo scales are *considered* (their
         uncertainty enters the pose's gain) but not updated (Schmidt-Kalman: their gain rows
-        set to zero, the covariance by the Joseph form, valid for any gain).
+        zeroed, the covariance by the Joseph form, valid for any gain). With few points and
+        uncertain scales this leaves the pose short of a full fit, so a one-shot fit (the
+        start-up) should fit the scales too. (Taking the scales as known instead makes the
+        pose over-confident, and the scales then learn slowly.)
         Returns the (n, 3) residuals of the measured points after the update (NaN unmeasured)."""
         seen = np.array([c is not None for c in covs])
         R = self._R(covs)

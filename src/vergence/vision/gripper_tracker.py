@@ -252,7 +252,7 @@ class GripperTracker:
             self.ekf.x[12:], self.ekf.P[12:, 12:] = c, Pc
             self.ekf.initialize(t, first)
             self.ekf.x[3:6] = ang
-            res = self.ekf.update(g, z, covs, iterations=15, fit_scale=len(meas) >= SCALE_MIN_LEDS)
+            res = self.ekf.update(g, z, covs, iterations=15)
             rms = float(np.sqrt(np.nanmean(np.sum(res**2, axis=1))))
             if best is None or rms < best[0]:
                 best = (rms, self.ekf.x.copy(), self.ekf.P.copy())

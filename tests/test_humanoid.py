@@ -218,7 +218,9 @@ def test_stereo_self_calibration_on_rendered_images_makes_the_pose_metric() -> N
     """With a 5 % wrong baseline and focal length, the seed's EKF puts the gripper centimetres
     from where it is (every point is squashed by the camera model); with
     ``humanoid.self_calibrate`` the filter finds the two stereo scales from the LEDs' known shape
-    (against the drawn truth) and its pose is metric (the spots' correction: tests/test_ekf.py)."""
+    (against the drawn truth) and its pose is metric (the spots' correction: tests/test_ekf.py).
+    The scales are learnt from 4 or more LEDs on a slow gripper: the stacking's first reach and
+    descent give those (the hold posture shows 3 LEDs)."""
     from vergence.taps import FrameEvent
 
     class Last:
@@ -233,7 +235,8 @@ def test_stereo_self_calibration_on_rendered_images_makes_the_pose_metric() -> N
 
     errs = {}
     for sc in (False, True):
-        loop = ClosedLoop(_cfg("hold", 2.8, miscalibrated=True, self_calibrate=sc))
+        task, dur = ("stack", 8.0) if sc else ("hold", 2.8)
+        loop = ClosedLoop(_cfg(task, dur, miscalibrated=True, self_calibrate=sc, layout_seed=-1))
         tap = Last()
         try:
             res = loop.run(None, taps=[tap])

@@ -336,7 +336,7 @@ def reproduce(
         cmd = "vergence reproduce" + (" --quick" if quick else "") + (f" --only {only}" if only else "")
         p = build_report(runs_dir, jobs, report_dir, {
             "command": cmd, "mode": "quick" if quick else "full", "wall": f"{wall:.0f} s",
-            "cores": str(workers or os.cpu_count())})
+            "workers": str(workers or os.cpu_count()) if address is None else "Ray cluster"})
         console.print(f"[green]report:[/green] {p}")
     except (VergenceError, OSError) as exc:
         fail(console, exc)

@@ -8,6 +8,7 @@ Sect. 4.3; seed 002 Sect. V); everything else is measured from the run files.
 from __future__ import annotations
 
 import math
+import os
 import platform
 import time
 from pathlib import Path
@@ -546,7 +547,8 @@ def build_report(runs: Path, jobs: list[Job], out: Path, meta: dict[str, str]) -
         f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by "
         f"`{meta.get('command', 'vergence reproduce')}` "
         f"({meta.get('mode', 'full')} set, {len(jobs)} runs, {meta.get('wall', '?')} wall) on "
-        f"{platform.machine()} / {platform.system()} with {meta.get('cores', '?')} cores; "
+        f"{platform.machine()} / {platform.system()} with {os.cpu_count()} cores, "
+        f"{meta.get('workers', meta.get('cores', '?'))} worker process(es); "
         f"vergence {v['vergence']}, MuJoCo {v['mujoco']}, Python {v['python']}.",
         "",
         "Every number below is computed from the run files (HDF5, schema in "

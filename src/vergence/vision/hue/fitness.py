@@ -39,7 +39,6 @@ Poses are rows ``(x, y, z, ε1, ε2, ε3)`` (η = sqrt(1 − |ε|²), |ε| clipp
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numba
@@ -252,13 +251,19 @@ def _ball_sums(
     return acc_in, acc_out, n_in, n_out
 
 
+_U1 = np.uint64(1)
+
+
 @njit(cache=True, nogil=True, fastmath=True, inline="always")
-def _bilinear_at(flat: F32, o: int, w: int, ax: float, ay: float) -> float:  # pragma: no cover
-    """Bilinear read of a flattened plane whose 2x2 stencil starts at offset ``o``."""
+def _bilinear_at(
+    flat: F32, o: np.uint64, w: np.uint64, ax: float, ay: float
+) -> float:  # pragma: no cover - compiled
+    """Bilinear read of a flattened plane whose 2x2 stencil starts at offset ``o`` (row
+    length ``w``). Unsigned offsets: numba adds no negative-index wraparound to the reads."""
     a00 = flat[o]
-    a01 = flat[o + 1]
+    a01 = flat[o + _U1]
     a10 = flat[o + w]
-    a11 = flat[o + w + 1]
+    a11 = flat[o + w + _U1]
     top = a00 + ax * (a01 - a00)
     bot = a10 + ax * (a11 - a10)
     return top + ay * (bot - top)
@@ -274,17 +279,22 @@ def _kernel(
 
     Per ball and image, the samples are one flat list (``offsets``, inner circles first),
     read in two passes: a vectorised pass computes every sample's stencil offset and weights,
-    a scalar pass reads the four pixels and interpolates. When the outer circle's 2x2
-    stencils all lie inside the image (checked once, on its bounding box) the first pass has
-    no branch; otherwise each sample is checked there, and one whose stencil leaves the image
-    reads 0 (its offset points into the zero padding of ``flat``), as
-    :func:`~vergence.vision.ga.kernels.bilinear` would give. The ``o < 0`` exit never fires;
-    it keeps the second pass scalar, where four plain loads per sample beat AVX-512 gathers
-    on this CPU. Measured in one
-    process, one core, min of 400 calls, on the GA's own population of 60 (6-DoF, locked on,
-    4 immigrants): 1.46 µs per pose for the circle-by-circle kernel with a bounds check per
-    sample (vectorised into masked gathers), 1.06 µs for this one; 2000 random poses of the
-    6-DoF window, 4.9 and 4.3 µs (``benchmarks/speed_compare.py``, ``kernel_*_us``).
+    a second vectorised pass reads the four pixels (AVX gathers) and interpolates, summing
+    inner and ring samples apart. When the outer circle's 2x2 stencils all lie inside the
+    image (checked once, on its bounding box) the first pass has no branch; otherwise each
+    sample is checked there, and one whose stencil leaves the image reads 0 (its offset
+    points into the zero padding of ``flat``), as :func:`~vergence.vision.ga.kernels.bilinear`
+    would give. Offsets are unsigned (no negative-index wraparound in the reads) and computed
+    in floating point from ``np.floor`` (no float → int → float round trip).
+
+    The sums are plain reductions, which fastmath lets LLVM split over vector lanes: the
+    fitness differs from the former two-accumulator scalar loop by ≤ 4.5e-16 (summation
+    order only), and the tests' seeded runs give the same populations, poses and run files
+    but for the last bit of the recorded fitness. Measured in one process, one core (thread
+    CPU time, min of 9, 50 generations of the GA's own population of 60, 6-DoF, locked on),
+    at load 8-10: 1.26 µs per pose for the scalar loop (four loads per sample, the sum a
+    chain of two dependent operations per sample), 1.02 µs with gathers, 0.96 µs with
+    ``np.floor`` as well (``docs/results.md``, speed table).
     """
     nm = offsets.shape[1]
     fc = offsets[0]
@@ -297,8 +307,10 @@ def _kernel(
     ww = scores.shape[3]
     umax = ww - 1.0
     vmax = hh - 1.0
-    zeros = scores.size  # where the padding of ``flat`` starts
-    off = np.empty(nm, dtype=np.int64)
+    uw = np.uint64(ww)
+    fw = float(ww)
+    zeros = np.uint64(scores.size)  # where the padding of ``flat`` starts
+    off = np.empty(nm, dtype=np.uint64)
     wax = np.empty(nm)
     way = np.empty(nm)
     for i in range(i0, i1):
@@ -326,59 +338,37 @@ def _kernel(
                 a_vs = k[c, 1] * j11 * rn
                 ru = (abs(a_uc) + abs(a_us)) * fmax + 1e-6
                 rv = (abs(a_vc) + abs(a_vs)) * fmax + 1e-6
-                base = (c * nb + b) * hh * ww
+                base = float((c * nb + b) * hh * ww)
                 if u0 - ru >= 0.0 and v0 - rv >= 0.0 and u0 + ru < umax and v0 + rv < vmax:
                     for m in range(nm):
                         u = u0 + a_uc * fc[m] + a_us * fs[m]
                         v = v0 + a_vc * fc[m] + a_vs * fs[m]
-                        x0f = math.floor(u)
-                        y0f = math.floor(v)
+                        x0f = np.floor(u)
+                        y0f = np.floor(v)
                         wax[m] = u - x0f
                         way[m] = v - y0f
-                        off[m] = base + int(y0f) * ww + int(x0f)
+                        off[m] = np.uint64(base + y0f * fw + x0f)
                 else:  # part of the ball may be out of view: those samples read the zeros
                     for m in range(nm):
                         u = u0 + a_uc * fc[m] + a_us * fs[m]
                         v = v0 + a_vc * fc[m] + a_vs * fs[m]
-                        x0f = math.floor(u)
-                        y0f = math.floor(v)
+                        x0f = np.floor(u)
+                        y0f = np.floor(v)
                         if x0f >= 0.0 and y0f >= 0.0 and x0f <= ww - 2 and y0f <= hh - 2:
                             wax[m] = u - x0f
                             way[m] = v - y0f
-                            off[m] = base + int(y0f) * ww + int(x0f)
+                            off[m] = np.uint64(base + y0f * fw + x0f)
                         else:
                             wax[m] = 0.0
                             way[m] = 0.0
                             off[m] = zeros
-                # the two sums written out: as an inlined helper they run 1.23x slower
-                # (numba inlines its IR; measured 1.22 against 0.99 µs per pose)
-                s0 = 0.0
-                s1 = 0.0
-                m = 0
-                while m + 1 < n_in:
-                    o0 = off[m]
-                    o1 = off[m + 1]
-                    if o0 < 0 or o1 < 0:
-                        break
-                    s0 += _bilinear_at(flat, o0, ww, wax[m], way[m])
-                    s1 += _bilinear_at(flat, o1, ww, wax[m + 1], way[m + 1])
-                    m += 2
-                if m < n_in:
-                    s0 += _bilinear_at(flat, off[m], ww, wax[m], way[m])
-                    m += 1
-                r0 = 0.0
-                r1 = 0.0
-                while m + 1 < nm:
-                    o0 = off[m]
-                    o1 = off[m + 1]
-                    if o0 < 0 or o1 < 0:
-                        break
-                    r0 += _bilinear_at(flat, o0, ww, wax[m], way[m])
-                    r1 += _bilinear_at(flat, o1, ww, wax[m + 1], way[m + 1])
-                    m += 2
-                if m < nm:
-                    r0 += _bilinear_at(flat, off[m], ww, wax[m], way[m])
-                total += (s0 + s1) - (r0 + r1)
+                s_in = 0.0
+                for m in range(n_in):
+                    s_in += _bilinear_at(flat, off[m], uw, wax[m], way[m])
+                s_out = 0.0
+                for m in range(n_in, nm):
+                    s_out += _bilinear_at(flat, off[m], uw, wax[m], way[m])
+                total += s_in - s_out
         F = total / norm
         out[i] = F if F > 0.0 else 0.0
 

@@ -35,10 +35,15 @@ that refinement.
 from __future__ import annotations
 
 import math
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core.extending import intrinsic
 from numpy.typing import NDArray
 
 from vergence.vision.camera import StereoRig
@@ -186,3 +191,38 @@ def bilinear(img: NDArray[np.float32], u: float, v: float) -> tuple[bool, float]
     top = img[y0, x0] + ax * (img[y0, x0 + 1] - img[y0, x0])
     bot = img[y0 + 1, x0] + ax * (img[y0 + 1, x0 + 1] - img[y0 + 1, x0])
     return True, top + ay * (bot - top)
+
+
+if sys.byteorder != "little":  # pragma: no cover - every supported platform is
+    raise ImportError("vergence's sampling kernels assume a little-endian CPU (pair_at)")
+
+
+@intrinsic
+def _pair_at(typingctx: Any, arr: Any, idx: Any) -> Any:  # pragma: no cover - compiled
+    """``(arr[idx], arr[idx + 1])`` of a 1-D float32 array as ONE 8-byte load (any 4-byte
+    alignment). In a vectorised loop this becomes one 64-bit gather for two neighbouring
+    pixels of a bilinear stencil where two 32-bit gathers would be needed (the fitness
+    kernel's second pass: two gathers per four samples and stencil row instead of four).
+    No bounds check: the caller guarantees ``idx + 1 < arr.size`` (the padded score buffer of
+    :class:`~vergence.vision.hue.fitness.FitnessContext`). The same float32 values as two
+    plain reads (little-endian: the low half is ``arr[idx]``)."""
+    if not (isinstance(arr, types.Array) and arr.dtype == types.float32 and arr.ndim == 1
+            and isinstance(idx, types.Integer)):
+        return None
+    sig = types.UniTuple(types.float32, 2)(arr, idx)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = builder.gep(ary.data, [args[1]], inbounds=True)
+        i32, i64 = ir.IntType(32), ir.IntType(64)
+        v = builder.load(builder.bitcast(ptr, i64.as_pointer()), align=4)
+        lo = builder.bitcast(builder.trunc(v, i32), ir.FloatType())
+        hi = builder.bitcast(builder.trunc(builder.lshr(v, ir.Constant(i64, 32)), i32),
+                             ir.FloatType())
+        return context.make_tuple(builder, signature.return_type, [lo, hi])
+
+    return sig, codegen
+
+
+pair_at: Callable[[NDArray[np.float32], Any], tuple[float, float]] = _pair_at  # type: ignore[assignment]
+"""``(arr[idx], arr[idx + 1])`` in one 8-byte load, inside compiled code (:func:`_pair_at`)."""

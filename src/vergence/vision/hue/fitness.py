@@ -54,6 +54,7 @@ from vergence.vision.ga.kernels import (
     apply_rt,
     bilinear,
     distort_affine,
+    pair_at,
     pose_rt,
     to_camera,
 )
@@ -251,19 +252,14 @@ def _ball_sums(
     return acc_in, acc_out, n_in, n_out
 
 
-_U1 = np.uint64(1)
-
-
 @njit(cache=True, nogil=True, fastmath=True, inline="always")
 def _bilinear_at(
     flat: F32, o: np.uint64, w: np.uint64, ax: float, ay: float
 ) -> float:  # pragma: no cover - compiled
     """Bilinear read of a flattened plane whose 2x2 stencil starts at offset ``o`` (row
-    length ``w``). Unsigned offsets: numba adds no negative-index wraparound to the reads."""
-    a00 = flat[o]
-    a01 = flat[o + _U1]
-    a10 = flat[o + w]
-    a11 = flat[o + w + _U1]
+    length ``w``): each row's two pixels in one load (:func:`~vergence.vision.ga.kernels._pair_at`)."""
+    a00, a01 = pair_at(flat, o)
+    a10, a11 = pair_at(flat, o + w)
     top = a00 + ax * (a01 - a00)
     bot = a10 + ax * (a11 - a10)
     return top + ay * (bot - top)

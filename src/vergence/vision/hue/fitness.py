@@ -275,22 +275,26 @@ def _kernel(
 
     Per ball and image, the samples are one flat list (``offsets``, inner circles first),
     read in two passes: a vectorised pass computes every sample's stencil offset and weights,
-    a second vectorised pass reads the four pixels (AVX gathers) and interpolates, summing
-    inner and ring samples apart. When the outer circle's 2x2 stencils all lie inside the
-    image (checked once, on its bounding box) the first pass has no branch; otherwise each
-    sample is checked there, and one whose stencil leaves the image reads 0 (its offset
-    points into the zero padding of ``flat``), as :func:`~vergence.vision.ga.kernels.bilinear`
-    would give. Offsets are unsigned (no negative-index wraparound in the reads) and computed
-    in floating point from ``np.floor`` (no float → int → float round trip).
+    a second vectorised pass reads the four pixels (AVX gathers), interpolates and sums them
+    in one loop, each with its sign (+1 inner, −1 ring). When the outer circle's 2x2
+    stencils all lie inside the image (checked once, on its bounding box) the first pass has
+    no branch; otherwise each sample is checked there, and one whose stencil leaves the
+    image reads 0 (its offset points into the zero padding of ``flat``), as
+    :func:`~vergence.vision.ga.kernels.bilinear` would give. Offsets are unsigned (no
+    negative-index wraparound in the reads) and computed in floating point from
+    ``np.floor`` (no float → int → float round trip).
 
     The sums are plain reductions, which fastmath lets LLVM split over vector lanes: the
     fitness differs from the former two-accumulator scalar loop by ≤ 4.5e-16 (summation
     order only), and the tests' seeded runs give the same populations, poses and run files
     but for the last bit of the recorded fitness. Measured in one process, one core (thread
     CPU time, min of 9, 50 generations of the GA's own population of 60, 6-DoF, locked on),
-    at load 8-10: 1.26 µs per pose for the scalar loop (four loads per sample, the sum a
+    at load 8-12: 1.26 µs per pose for the scalar loop (four loads per sample, the sum a
     chain of two dependent operations per sample), 1.02 µs with gathers, 0.96 µs with
-    ``np.floor`` as well (``docs/results.md``, speed table).
+    ``np.floor`` as well, −5 % with one 8-byte load per stencil row
+    (:func:`~vergence.vision.ga.kernels.pair_at`), −12 % with one signed sum instead of an
+    inner and a ring loop (36 and 24 samples: short loops whose vector remainders cost more
+    than a multiply by ±1) (``docs/results.md``, speed table).
     """
     nm = offsets.shape[1]
     fc = offsets[0]
@@ -309,6 +313,9 @@ def _kernel(
     off = np.empty(nm, dtype=np.uint64)
     wax = np.empty(nm)
     way = np.empty(nm)
+    sign = np.empty(nm)
+    for m in range(nm):
+        sign[m] = 1.0 if m < n_in else -1.0
     for i in range(i0, i1):
         rt = pose_rt(poses, i)
         total = 0.0
@@ -358,13 +365,10 @@ def _kernel(
                             wax[m] = 0.0
                             way[m] = 0.0
                             off[m] = zeros
-                s_in = 0.0
-                for m in range(n_in):
-                    s_in += _bilinear_at(flat, off[m], uw, wax[m], way[m])
-                s_out = 0.0
-                for m in range(n_in, nm):
-                    s_out += _bilinear_at(flat, off[m], uw, wax[m], way[m])
-                total += s_in - s_out
+                acc = 0.0  # inner samples count +1, ring samples −1 (sign[m])
+                for m in range(nm):
+                    acc += sign[m] * _bilinear_at(flat, off[m], uw, wax[m], way[m])
+                total += acc
         F = total / norm
         out[i] = F if F > 0.0 else 0.0
 

@@ -27,7 +27,7 @@ from vergence.vision.frame import StereoFrame
 HFOV = {"carphone": 40.0, "astronaut": 60.0, "photo": 60.0}
 #: Haar box width over the model's width: the seed model's skin ellipse is 80 px wide where
 #: the cascade's box is 95 px on the astronaut photo; the layout's width is the box width.
-BOX_PER_WIDTH = {"seed": 95.0 / 80.0, "layout": 1.0, "meanface": 1.0}
+BOX_PER_WIDTH = {"seed": 95.0 / 80.0, "layout": 1.0, "meanface": 1.0, "learned": 1.0}
 
 
 def frames_of(video: str, idx: list[int]) -> list[np.ndarray]:
@@ -78,7 +78,7 @@ def landscape(model, kind: str, img: np.ndarray, hfov: float, us, vs, widths) ->
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--video", default="carphone", choices=("carphone", "astronaut", "photo"))
-    ap.add_argument("--model", default="both", choices=("seed", "layout", "meanface", "both"))
+    ap.add_argument("--model", default="both", choices=("seed", "layout", "meanface", "learned", "both"))
     ap.add_argument("--frames", default="0,40,80")
     ap.add_argument("--wmin", type=float, default=0.4, help="smallest width / Haar width")
     ap.add_argument("--wmax", type=float, default=1.8)

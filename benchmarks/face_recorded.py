@@ -71,28 +71,40 @@ def compare(
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--model", default="seed", help="seed (the patient scene's model, the default) | layout")
+    ap.add_argument("--model", default="seed", help="seed (the patient scene's model) | layout | learned")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plane", default="skin", help="the seed model's brightness: skin | luma | skin_surface")
     ap.add_argument("--hfov", type=float, default=40.0)
     ap.add_argument("--depth", type=float, nargs=2, default=(0.3, 1.0))
     ap.add_argument("--generations", type=int, default=15)
+    ap.add_argument("--unknown", default="", help="searched DoF, comma-separated (default: the model's)")
+    ap.add_argument("--turn", type=float, nargs=3, default=(0.5, 0.5, 0.5),
+                    help="half-ranges of ε1 ε2 ε3 (pitch, yaw, roll; sin of half the angle)")
+    ap.add_argument("--starts", type=int, default=None,
+                    help="random populations on the first frame (default 4; 12 for learned)")
+    ap.add_argument("--research", type=int, default=None,
+                    help="a whole-window search every N frames (0: off; default 0, 10 for learned)")
     ap.add_argument("--csv", default="", help="write the GA's rows here")
     a = ap.parse_args()
+    learned = a.model == "learned"
+    starts = a.starts if a.starts is not None else (12 if learned else None)
+    research = a.research if a.research is not None else (10 if learned else 0)
     path = recorded_face_video()
     video = read_video(path)
     h, w = video[0].shape[:2]
     kw = {"plane": a.plane} if a.model == "seed" else {}
     t0 = time.perf_counter()
     rows = track_face_frames(video, hfov_deg=a.hfov, generations=a.generations, seed=a.seed, model=a.model,
-                             depth=tuple(a.depth), **kw)
+                             depth=tuple(a.depth), turn=tuple(a.turn), starts=starts, research_every=research,
+                             unknown=tuple(a.unknown.split(",")) if a.unknown else None, **kw)
     wall = time.perf_counter() - t0
     det, haar_ms = haar(video, 20)
     ga_ms = float(np.median([r["ms"] for r in rows]))
     scale = 80.0 / 95.0 if a.model == "seed" else 1.0  # the seed model's width is its skin ellipse's
     c = compare(rows, det, scale)
     print(f"video: carphone (recorded, {len(video)} frames {w}x{h}), model {a.model}, GA seed {a.seed}, "
-          f"hfov {a.hfov}°, depth window {a.depth[0]}-{a.depth[1]} m")
+          f"hfov {a.hfov}°, depth window {a.depth[0]}-{a.depth[1]} m, first-frame starts {starts or 4}, "
+          f"whole-window search every {research or 'no'} frames")
     print(f"GA face tracker: found {c['ga_found']:.0f}/{len(video)} frames, {ga_ms:.1f} ms/frame (median; "
           f"{1e3 * wall / len(video):.1f} ms/frame with the first frame's search)")
     print(f"Haar cascade:    found {c['det_found']:.0f}/{len(video)} frames, {haar_ms:.1f} ms/frame")

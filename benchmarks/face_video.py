@@ -87,7 +87,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plane", default="skin", help="skin | skin_surface | luma (the model's brightness)")
-    ap.add_argument("--model", default="seed", help="seed (the patient scene's model) | layout")
+    ap.add_argument("--model", default="seed", help="seed (the patient scene's model) | layout | learned")
+    ap.add_argument("--turn", type=float, nargs=3, default=(0.5, 0.5, 0.5), help="ε half-ranges (learned)")
     a = ap.parse_args()
     frames, centre, scale, roll = make_video(a.frames, a.seed)
     with tempfile.TemporaryDirectory() as d:
@@ -98,7 +99,9 @@ def main() -> None:
         vw.release()
         video = [img for _, img in _Source(path, "video")]  # what vergence track reads
     assert len(video) == len(frames), (len(video), len(frames))
-    rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane, model=a.model)
+    extra = {"starts": 12, "research_every": 10, "turn": tuple(a.turn)} if a.model == "learned" else {}
+    rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane, model=a.model,
+                             **extra)
     det, haar_ms = haar(video)
     off0, w0 = reference_offset()
     ga_ms = float(np.median([r["ms"] for r in rows]))

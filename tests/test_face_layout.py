@@ -70,3 +70,40 @@ def test_recorded_face_video_is_a_real_sequence() -> None:
     assert min(d) > 0.5
     with pytest.raises(ConfigError, match="seed"):
         video_model("nose")
+
+
+def test_learned_template_tells_faces_from_background_crops() -> None:
+    """The learned layout (a template from the LFW subset) on its own data through the real
+    kernel: each 25 x 25 crop enlarged into a frame and the model put on it; faces score
+    above the validity cut, the subset's background crops below it."""
+    from skimage import data
+
+    from vergence.vision.face.layout import LEARNED_BOX, LearnedFaceLayout
+
+    model = FaceLayoutModel(LearnedFaceLayout(box=LEARNED_BOX))
+    crops = data.lfw_subset()
+    rig = mono_rig(W_IMG, H_IMG, HFOV)
+    size = 100  # crop width in the frame, px
+    u, v = W_IMG / 2, H_IMG / 2
+    pose = _pose(model, u - LEARNED_BOX[0] * size, v - LEARNED_BOX[1] * size, LEARNED_BOX[2] * size)
+
+    def score(k: int) -> float:
+        import cv2
+
+        big = cv2.resize((255 * crops[k]).astype(np.uint8), (size, size), interpolation=cv2.INTER_LINEAR)
+        img = np.full((H_IMG, W_IMG), 128, np.uint8)
+        y0, x0 = int(v - size / 2), int(u - size / 2)
+        img[y0 : y0 + size, x0 : x0 + size] = big
+        rgb = np.ascontiguousarray(np.stack([img] * 3, axis=-1))
+        # grey crops have no skin colour: judge the pattern alone
+        m = FaceLayoutModel(model.layout, skin=False)
+        ctx = m.prepare(StereoFrame(0.0, rgb, rgb, rig, index=0))
+        out = np.empty(1)
+        m.evaluate(ctx, pose[None], out)
+        return float(out[0])
+
+    faces = [score(k) for k in range(0, 100, 5)]
+    other = [score(k) for k in range(100, 200, 5)]
+    assert np.median(faces) > model.min_correlation > np.median(other)
+    assert np.mean(np.array(faces) > model.min_correlation) >= 0.75
+    assert np.mean(np.array(other) > model.min_correlation) <= 0.1

@@ -34,14 +34,17 @@ the seed model. On the recorded ``carphone`` video its best pose is a "hair alia
 eyes' stripe on the hair, the mouth's on the eyes) 41-44 % of the face width above the face;
 on the astronaut video its fitness has a minimum at the true size (her blond hair is bright
 where the side stripes expect dark). It is kept, opt-in (``video_model("layout")``), as the
-measured negative result of a hand-laid brightness layout, and as the kernel (correlation
-score, skin gate, blur pyramid) for a layout learned from data.
+measured negative result of a hand-laid brightness layout. The same kernel with areas and
+weights learned from 100 faces (:class:`LearnedFaceLayout`, ``video_model("learned")``) does
+much better on the recorded video: 70-81 % of the cascade's frames within 10 % of its face
+width over GA seeds 0-2 (target 90 %, not met), but 0.7 % on the astronaut video.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -133,26 +136,30 @@ class MeanFaceLayout:
     box: tuple[float, float, float] = (0.0, 0.0, 1.0)
     stride: int = 1
     """Use every ``stride``-th row and column of the 25 x 25 grid."""
+    aspect: float = 1.0
+    """Width over height of a crop cell on the face (the crops were resized to squares)."""
 
     @property
     def cell(self) -> float:
         """Spacing of the points (m)."""
         return self.width * self.stride / 25.0 / self.box[2]
 
-    def signed_points(self) -> tuple[F64, F64, F64]:
-        """(n, 3) points (m, Σ_M, z = 0), (n,) weights summing to 1, (n,) signs."""
+    def template(self) -> F64:
+        """The 25 x 25 brightness pattern whose sign makes S_in / S_out."""
         from skimage import data
 
-        faces = data.lfw_subset()[:100].astype(np.float64)
-        m = faces.mean(0)
-        m = 0.5 * (m + m[:, ::-1])
-        m = m[:: self.stride, :: self.stride]
-        n = faces.shape[1]
+        m = data.lfw_subset()[:100].astype(np.float64).mean(0)
+        return np.asarray(0.5 * (m + m[:, ::-1]))
+
+    def signed_points(self) -> tuple[F64, F64, F64]:
+        """(n, 3) points (m, Σ_M, z = 0), (n,) weights summing to 1, (n,) signs."""
+        m = self.template()[:: self.stride, :: self.stride]
+        n = 25
         c = (np.arange(n)[:: self.stride] - (n - 1) / 2) / n
         X, Y = np.meshgrid(c, c)
         dev = (m - m.mean()).ravel()
         bx, by, bw = self.box
-        xy = (np.column_stack([X.ravel(), Y.ravel()]) - (bx, by)) / bw * self.width
+        xy = (np.column_stack([X.ravel() * self.aspect, Y.ravel()]) - (bx, by)) / bw * self.width
         keep = np.abs(dev) > 1e-6
         w = np.abs(dev[keep])
         return np.column_stack([xy[keep], np.zeros(int(keep.sum()))]), w / w.sum(), np.sign(dev[keep])
@@ -161,6 +168,73 @@ class MeanFaceLayout:
         pts, w, sg = self.signed_points()
         k = sg > 0 if side == "in" else sg < 0
         return pts[k], w[k] / w[k].sum()
+
+
+def _z_rows(a: F64) -> F64:
+    a = a.reshape(len(a), -1)
+    return np.asarray((a - a.mean(1, keepdims=True)) / (a.std(1, keepdims=True) + 1e-6))
+
+
+def _off_centre(faces: F64, rng: np.random.Generator, per_face: int = 6) -> F64:
+    """Crops of each face shifted (0.25-0.5 of the crop) or scaled (0.6-0.75, 1.35-1.7 times)
+    off its crop (the surround mirrored in): faces that are not centred, the near misses the
+    GA must not settle on (a face 0.4 W too high matches dark hair with the eyes' stripe)."""
+    import cv2
+
+    out = []
+    for f in faces:
+        big = cv2.resize(f, (50, 50), interpolation=cv2.INTER_LINEAR)
+        pad = cv2.copyMakeBorder(big, 50, 50, 50, 50, cv2.BORDER_REFLECT)
+        for _ in range(per_face):
+            s = float(rng.choice([0.6, 0.75, 1.0, 1.0, 1.35, 1.7]))
+            dx, dy = rng.uniform(-0.5, 0.5, 2)
+            if s == 1.0 and max(abs(dx), abs(dy)) < 0.25:
+                dy = float(np.sign(dy + 1e-9) * rng.uniform(0.25, 0.5))
+            c = 75 + np.array([dx, dy]) * 50
+            half = 25 * s
+            k = 50 / (2 * half)
+            M = np.array([[k, 0, -(c[0] - half) * k], [0, k, -(c[1] - half) * k]])
+            crop = cv2.warpAffine(pad, M, (50, 50))
+            out.append(cv2.resize(crop, (25, 25), interpolation=cv2.INTER_AREA))
+    return np.array(out)
+
+
+#: The face box (OpenCV frontal-face convention) in the learned template's crop units:
+#: (centre x, centre y, width), crop width 1, origin at the crop centre. (0, 0, 1) = the crop.
+LEARNED_BOX: tuple[float, float, float] = (0.0, 0.0, 1.54)
+
+
+@lru_cache(maxsize=4)
+def learned_template(ridge: float = 30.0, seed: int = 0) -> F64:
+    """A 25 x 25 face template learned from data (Fisher's linear discriminant, ridge
+    ``ridge``): faces = scikit-image's LFW subset (100 people, 25 x 25 crops) and their
+    mirror images; non-faces = the subset's 100 background crops, mirrored, and six off-centre
+    crops of each face (:func:`_off_centre`). Each patch is normalised to zero mean and unit
+    spread, so the template's positive weights (surface: forehead, cheeks, nose) and negative
+    ones (stripes: brows and eyes, mouth, the sides) say where a face is brighter or darker
+    than its own mean; mirror-symmetric."""
+    from skimage import data
+
+    X = data.lfw_subset().astype(np.float64)
+    faces, other = X[:100], X[100:]
+    rng = np.random.default_rng(seed)
+    P = _z_rows(np.concatenate([faces, faces[:, :, ::-1]]))
+    Q = _z_rows(np.concatenate([other, other[:, :, ::-1], _off_centre(faces, rng)]))
+    S = np.cov(P.T) + np.cov(Q.T) + ridge * np.eye(P.shape[1])
+    w = np.linalg.solve(S, P.mean(0) - Q.mean(0)).reshape(25, 25)
+    return np.asarray(0.5 * (w + w[:, ::-1]))
+
+
+@dataclass(frozen=True)
+class LearnedFaceLayout(MeanFaceLayout):
+    """:class:`MeanFaceLayout`'s grid with the learned template's weights
+    (:func:`learned_template`): surface where the weight is positive, stripe where negative,
+    each point weighted by its weight's size."""
+
+    ridge: float = 30.0
+
+    def template(self) -> F64:
+        return learned_template(self.ridge)
 
 
 @dataclass(frozen=True)
@@ -179,6 +253,9 @@ class LayoutContext:
     0.5) and ``sign`` (+1 S_in, −1 S_out)."""
     w: F64
     sign: F64
+    ncam: int
+    """2, or 1 where both images are the same image seen by the same camera (a monocular
+    video, :func:`~vergence.vision.face.video.mono_rig`): evaluated once."""
     gate: F32
     """Per image the skin weight of each pixel, 0..1 (:func:`warm_skin`; ones when off)."""
 
@@ -186,9 +263,10 @@ class LayoutContext:
 #: Skin warmth band: Cr − Cb (8-bit YCrCb) of skin is positive whatever the person and the
 #: white balance of ordinary footage (the astronaut photo's skin ≈ +39, the carphone
 #: video's ≈ +20 to +30), while blue, grey and white things are at or below 0 (a blue
-#: striped seat ≈ −20, a window ≈ +1, a beige ceiling ≈ +14). Weight 0 at or below
-#: ``WARM[0]``, 1 from ``WARM[1]``.
-WARM = (2.0, 16.0)
+#: striped seat ≈ −20, a window ≈ +1, a beige ceiling ≈ +14) and saturated reds and oranges
+#: far above (a flag's red stripes, an orange suit, a red bow tie: ≈ +100). Weight 0 at or
+#: below ``WARM[0]``, 1 from ``WARM[1]`` to ``WARM[2]``, 0 again from ``WARM[3]``.
+WARM = (2.0, 16.0, 60.0, 85.0)
 
 
 def warm_skin(img: NDArray[np.uint8]) -> F32:
@@ -199,7 +277,9 @@ def warm_skin(img: NDArray[np.uint8]) -> F32:
 
     ycc = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2YCrCb).astype(np.float32)
     d = ycc[..., 1] - ycc[..., 2]
-    return np.clip((d - WARM[0]) / (WARM[1] - WARM[0]), 0.0, 1.0).astype(np.float32)
+    up = (d - WARM[0]) / (WARM[1] - WARM[0])
+    down = (WARM[3] - d) / (WARM[3] - WARM[2])
+    return np.clip(np.minimum(up, down), 0.0, 1.0).astype(np.float32)
 
 
 @njit(cache=True, nogil=True, fastmath=True)
@@ -217,6 +297,9 @@ def layout_ncc_kernel(
     sign: F64,
     floor: float,
     cell: float,
+    z_lo: float,
+    z_hi: float,
+    ncam: int,
     out: F64,
     detail: F64,
 ) -> None:  # pragma: no cover
@@ -231,7 +314,7 @@ def layout_ncc_kernel(
     for i in range(poses.shape[0]):
         rt = pose_rt(poses, i)
         f = 0.0
-        for c in range(2):
+        for c in range(ncam):
             # the pyramid level whose blur matches the layout's point spacing here
             _, _, oz = to_camera(rot, t, c, rt[0], rt[1], rt[2])
             lev = 0
@@ -283,13 +366,28 @@ def layout_ncc_kernel(
                 r = cov / np.sqrt(vp * vs + 0.25 * floor * floor)
             # the shares seen (each side's weights sum to 0.5), the surface's skin share
             r *= (2.0 * v_in) * (2.0 * v_out) * (g_in / v_in if v_in > 0 else 0.0)
+            if oz < z_lo or oz > z_hi:  # outside the depths a face can have here: no face
+                r = 0.0
             f += r
             detail[i, c, 0] = s_in / v_in if v_in > 0 else 0.0
             detail[i, c, 1] = s_out / v_out if v_out > 0 else 0.0
             detail[i, c, 2] = 2.0 * v_in
             detail[i, c, 3] = 2.0 * v_out
             detail[i, c, 4] = r
-        out[i] = max(0.0, 0.5 * f)
+        if ncam == 1:  # one camera seen as both (a monocular video): F_L = F_R
+            for q in range(5):
+                detail[i, 1, q] = detail[i, 0, q]
+        out[i] = max(0.0, f / ncam)
+
+
+def _same_view(frame: StereoFrame) -> bool:
+    """Both images one image seen by one camera (a monocular video's rig)."""
+    r = frame.rig
+    return bool(
+        frame.left is frame.right
+        and r.left == r.right
+        and np.array_equal(r.T_ref_left, r.T_ref_right)
+    )
 
 
 @dataclass(frozen=True)
@@ -298,7 +396,13 @@ class FaceLayoutModel:
     :class:`~vergence.vision.face.model.FaceBrightnessModel`."""
 
     layout: FaceLayout | MeanFaceLayout = FaceLayout()
+    """The areas: hand-laid (:class:`FaceLayout`), the mean face or the learned template."""
     min_contrast: float = 0.08
+    """``"contrast"`` score: the smallest mean S_in − mean S_out in each image."""
+    min_correlation: float = 0.3
+    """``"ncc"`` score: the smallest correlation in each image. 0.3 is above 99 % of the
+    LFW subset's 100 background crops with the learned template (their median −0.10; the
+    faces' 0.52, 5th percentile 0.25): ``tests/test_face_layout.py``."""
     min_in_view: float = 0.75
     min_surface: float = 0.15
     score: str = "ncc"
@@ -312,6 +416,11 @@ class FaceLayoutModel:
     """Gate the surface by skin colour (:func:`warm_skin`): the correlation is multiplied by
     the surface's mean skin weight, so a regular pattern of another colour (a striped seat, a
     window's frame) cannot pass for a face."""
+    z_range: tuple[float, float] | None = None
+    """Depths (m, along each camera's axis) a face can have: the scale prior of the rig and
+    the scene (a phone held at arm's length: 0.3-1.0 m); outside, F = 0 (``"ncc"`` only).
+    A brightness pattern matches small clutter better than a face (``face_landscape.py``:
+    the best F at 0.4 times the true width), as a detector's smallest size keeps it off."""
     levels: int = 5
     """Levels of the blur pyramid the points read (σ = 0, 1, 2, 4, 8 px for 5)."""
     blur: float = 0.0
@@ -361,11 +470,12 @@ class FaceLayoutModel:
             np.ascontiguousarray(outer),
             np.ascontiguousarray(w_out),
             *self._signed(inner, w_in, outer, w_out),
+            1 if _same_view(frame) else 2,
             np.ascontiguousarray(np.stack([self.skin_gate(frame.left), self.skin_gate(frame.right)])),
         )
 
     def _signed(self, inner: F64, w_in: F64, outer: F64, w_out: F64) -> tuple[F64, F64, F64]:
-        if isinstance(self.layout, MeanFaceLayout):
+        if isinstance(self.layout, MeanFaceLayout):  # and LearnedFaceLayout
             pts, w, sg = self.layout.signed_points()
             w = w.copy()
             w[sg > 0] *= 0.5 / w[sg > 0].sum()
@@ -381,9 +491,10 @@ class FaceLayoutModel:
         P = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, poses.shape[-1]))
         c = ctx.cams
         if self.score == "ncc":
+            zr = self.z_range or (0.0, np.inf)
             detail = np.empty((P.shape[0], 2, 5))
             layout_ncc_kernel(P, ctx.luma, ctx.gate, c.rot, c.t, c.k, c.dist, c.has_dist, ctx.pts, ctx.w,
-                              ctx.sign, self.floor, self.layout.cell, out, detail)
+                              ctx.sign, self.floor, self.layout.cell, zr[0], zr[1], ctx.ncam, out, detail)
             return detail
         detail = np.empty((P.shape[0], 2, 4))
         face_kernel(P, ctx.luma[0], ctx.luma[0], c.rot, c.t, c.k, c.dist, c.has_dist, ctx.inner, ctx.inner_w,
@@ -405,7 +516,11 @@ class FaceLayoutModel:
                 problems.append(
                     f"nothing lit where the face should be in the {side} image (brightness {m_in:.2f})"
                 )
-            elif m_in - m_out < self.min_contrast:
+            elif self.score == "ncc" and det[c, 4] < self.min_correlation:
+                problems.append(
+                    f"no face in the {side} image (correlation {det[c, 4]:.2f} < {self.min_correlation})"
+                )
+            elif self.score != "ncc" and m_in - m_out < self.min_contrast:
                 problems.append(
                     f"no face in the {side} image (contrast {m_in - m_out:.2f} < {self.min_contrast})"
                 )

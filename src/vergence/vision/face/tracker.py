@@ -79,7 +79,50 @@ class FaceTracker(RMGATracker):
                 n += super().evolve(ctx)
         return n
 
+    research_every: int = 0
+    """Every this many frames (0: never), a fresh search of the whole configured window
+    (:meth:`_research`) besides the tracking one; its result replaces the tracked pose when
+    it is fitter by ``research_margin``. A wrong first lock (half the face, the face shifted
+    by a feature) is valid by the evidence and the window follows it; a global look now and
+    then finds the face again, as a detector run every few frames would."""
+    research_margin: float = 0.05
+    research_starts: int = 2
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._frames = 0
+        self._global: FaceTracker | None = None
+        self.researched = 0
+        """Times the global search replaced the tracked pose."""
+
+    def _research(self, ctx: Any) -> int:
+        """The whole-window search on this frame (its own GA, its own seed stream); injects
+        its best into the tracking GA (the window moved there) when fitter by the margin."""
+        if self._global is None:
+            cfg = replace(self.config, follow=False,
+                          seed=self.config.seed + 7919)
+            self._global = FaceTracker(cfg)
+            self._global.starts = self.research_starts
+            self._global.research_every = 0
+        g = self._global
+        g.ga.restart()
+        g._since_start = 0
+        n = g.evolve(ctx)
+        if g.ga.best_fitness > self.ga.best_fitness + self.research_margin:
+            pose = g.best_pose()
+            new = self.window.update(True, pose)
+            self.ga.set_genome(new)
+            self.ga.inject(new.pose_params(pose[None])[0, new.index], g.ga.best_fitness)
+            self.researched += 1
+        return n
+
     def evolve(self, ctx: Any) -> int:
+        self._frames += 1
+        if self.research_every and self._frames > 1 and self._frames % self.research_every == 0:
+            return self._evolve(ctx) + self._research(ctx)
+        return self._evolve(ctx)
+
+    def _evolve(self, ctx: Any) -> int:
         if self._since_start > 0 or self.starts <= 1:
             return self._boosted(ctx)
         n = 0

@@ -80,26 +80,31 @@ def video_tracker(
     plane: str = "skin",
     model: Any = None,
     unknown: tuple[str, ...] | None = None,
+    turn: tuple[float, float, float] = (0.5, 0.5, 0.5),
+    starts: int | None = None,
+    research_every: int = 0,
 ) -> FaceTracker:
     """A face tracker for one camera: the window spans the field of view at mid depth and the
     given depth range, and follows the face. ``model``: a search model (default: the seed
     model, :func:`video_model`, on ``plane``) or a :func:`video_model` kind; ``unknown``:
     the searched DoF (default t and roll; t, yaw and roll for the layout, whose eyes tell a
-    turned face)."""
+    turned face); ``turn``: the half-ranges of ε1..ε3 (pitch, yaw, roll; ε = sin(angle/2),
+    about the camera's axes: the orientation window does not follow the face unless all
+    three are searched)."""
     z_mid = 0.5 * (depth[0] + depth[1])
     half = z_mid * math.tan(math.radians(hfov_deg) / 2)
     ranges = {
         "x": (-half, half),
         "y": (-0.75 * half, 0.75 * half),
         "z": depth,
-        "e1": (-0.5, 0.5),
-        "e2": (-0.5, 0.5),
-        "e3": (-0.5, 0.5),
+        "e1": (-turn[0], turn[0]),
+        "e2": (-turn[1], turn[1]),
+        "e3": (-turn[2], turn[2]),
     }
     if not 0 < depth[0] < depth[1]:
         raise ConfigError(f"depth range must be 0 < near < far, got {depth}")
     if model is None or isinstance(model, str):
-        model = video_model(model or "seed", plane=plane, shape=shape)
+        model = video_model(model or "seed", plane=plane, shape=shape, z_range=depth)
     if unknown is None:
         seed_model = isinstance(model, FaceBrightnessModel)
         unknown = ("x", "y", "z", "e3") if seed_model else ("x", "y", "z", "e2", "e3")
@@ -112,7 +117,11 @@ def video_tracker(
         generations_per_frame=generations,
         seed=seed,
     )
-    return FaceTracker(cfg)
+    trk = FaceTracker(cfg)
+    if starts is not None:
+        trk.starts = starts
+    trk.research_every = research_every
+    return trk
 
 
 def track_face_frames(
@@ -176,7 +185,10 @@ def track_face_frames(
     return rows
 
 
-def video_model(kind: str = "seed", plane: str = "skin", shape: FaceShape | None = None) -> Any:
+def video_model(
+    kind: str = "seed", plane: str = "skin", shape: FaceShape | None = None,
+    z_range: tuple[float, float] | None = None,
+) -> Any:
     """The search model for a face video: ``"seed"`` — the patient scene's skin ellipse,
     stripe and eyes (:class:`FaceBrightnessModel`, fitted to the astronaut photo's face) on
     ``plane``; ``"layout"`` — the face's inner structure
@@ -187,12 +199,16 @@ def video_model(kind: str = "seed", plane: str = "skin", shape: FaceShape | None
     if kind == "layout":
         from vergence.vision.face.layout import FaceLayoutModel
 
-        return FaceLayoutModel()
+        return FaceLayoutModel(z_range=z_range)
     if kind == "meanface":
         from vergence.vision.face.layout import FaceLayoutModel, MeanFaceLayout
 
-        return FaceLayoutModel(MeanFaceLayout())
-    raise ConfigError(f"face model must be 'seed', 'layout' or 'meanface', got {kind!r}")
+        return FaceLayoutModel(MeanFaceLayout(), z_range=z_range)
+    if kind == "learned":
+        from vergence.vision.face.layout import LEARNED_BOX, FaceLayoutModel, LearnedFaceLayout
+
+        return FaceLayoutModel(LearnedFaceLayout(box=LEARNED_BOX), z_range=z_range)
+    raise ConfigError(f"face model must be 'seed', 'layout', 'meanface' or 'learned', got {kind!r}")
 
 
 def recorded_face_video() -> str:

@@ -17,7 +17,9 @@ the same process), returning one flat dict — what ``vergence bench --json`` pr
   stages add up to more than the wall time and ``other`` is not given;
 * ``loop_frame_ms_rmga`` — the RM-GA's wall time per video frame inside the loop;
 * the vision keys (``rmga_evals_per_s``, ``deap_evals_per_s``, ``rmga_vs_deap``,
-  ``frame_ms_rmga``, ``fullsearch_301_s``, …: :mod:`vergence.vision.bench`);
+  ``frame_ms_rmga``, ``fullsearch_301_s``, …: :mod:`vergence.vision.bench`), with
+  ``rmga_evals_per_s_cpu`` / ``deap_evals_per_s_cpu`` / ``rmga_vs_deap_cpu`` the same rates
+  by thread CPU time (on a shared machine the wall clock counts other jobs' turns);
 * ``load_avg`` — the 1-minute load average when the closed-loop runs started.
 """
 

@@ -12,6 +12,9 @@ compare figures of one run, and mind the load average it reports). Numbers measu
 * the whole RM-GA (breed, decode, evaluate, sort: one compiled call per frame, the marker
   model's ``fast_evolve``) and the same GA with a model that only implements the
   search-model interface (one ``evaluate`` call per generation), evaluations/s;
+  ``rmga_evals_per_s_cpu`` the whole RM-GA's rate by thread CPU time (what one core gave the
+  thread; the wall-clock rate also counts other jobs' turns on a shared machine), with
+  ``deap_evals_per_s_cpu`` and ``rmga_vs_deap_cpu`` likewise;
 * a DEAP GA (deap installed) with the same genome (6 x 12 Gray-coded bits, 60 individuals,
   two-point crossover, bit-flip mutation, tournament selection) and the same fitness,
   evaluating individuals one by one through the kernel as a DEAP user would; and the
@@ -89,18 +92,24 @@ def draw_marker(
     return StereoFrame(0.0, imgs[0], imgs[1], rig)
 
 
-def _rates(fn: Any, n_items: int, repeats: int = 3, min_time: float = 0.2) -> tuple[float, float]:
-    """(best, median) items/s of ``fn`` over ``repeats`` timed runs of ≥ ``min_time`` s each."""
+def _rates(fn: Any, n_items: int, repeats: int = 3, min_time: float = 0.2,
+           cpu: list[float] | None = None) -> tuple[float, float]:
+    """(best, median) items/s of ``fn`` over ``repeats`` timed runs of ≥ ``min_time`` s each
+    (wall clock). ``cpu``: a list that gets the items per second of *thread CPU time* of each
+    run appended (what the core gave this thread: on a shared machine the wall clock also
+    counts the other jobs' turns)."""
     fn()  # warm up / compile
     rates = []
     for _ in range(max(3, repeats)):
-        reps, t0 = 0, time.perf_counter()
+        reps, t0, c0 = 0, time.perf_counter(), time.thread_time()
         while True:
             fn()
             reps += 1
             dt = time.perf_counter() - t0
             if dt >= min_time:
                 rates.append(n_items * reps / dt)
+                if cpu is not None:
+                    cpu.append(n_items * reps / max(time.thread_time() - c0, 1e-9))
                 break
     return max(rates), float(np.median(rates))
 
@@ -156,7 +165,7 @@ def _deap_rate(ctx: FitnessContext, cfg: RMGAConfig, generations: int) -> dict[s
     tb.register("mutate", tools.mutFlipBit, indpb=cfg.mutation_rate)
     tb.register("select", tools.selTournament, tournsize=3)
     pop = tb.population(n=cfg.population)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     n_eval = 0
     for ind in pop:
         ind.fitness.values = tb.evaluate(ind)
@@ -177,8 +186,10 @@ def _deap_rate(ctx: FitnessContext, cfg: RMGAConfig, generations: int) -> dict[s
                 n_eval += 1
         pop = off
     dt = time.perf_counter() - t0
+    dc = max(time.thread_time() - c0, 1e-9)
     best = max(ind.fitness.values[0] for ind in pop)
-    return {"evals_per_s": n_eval / dt, "gens_per_s": generations / dt, "best": best}
+    return {"evals_per_s": n_eval / dt, "evals_per_cpu_s": n_eval / dc,
+            "gens_per_s": generations / dt, "best": best}
 
 
 def run_vision_bench(quick: bool = False, repeats: int = 3) -> dict[str, float]:
@@ -211,8 +222,11 @@ def run_vision_bench(quick: bool = False, repeats: int = 3) -> dict[str, float]:
         tracker.update(frame)
     gens = cfg.generations_per_frame
     per_frame = cfg.population * gens
+    cpu: list[float] = []
     res["rmga_evals_per_s"], res["rmga_evals_per_s_median"] = _rates(
-        lambda: tracker.evolve(ctx), per_frame, repeats)
+        lambda: tracker.evolve(ctx), per_frame, repeats, cpu=cpu)
+    res["rmga_evals_per_s_cpu"], res["rmga_evals_per_s_cpu_median"] = (
+        max(cpu), float(np.median(cpu)))
     res["rmga_gens_per_s"] = res["rmga_evals_per_s"] / cfg.population
     generic = RMGATracker(replace(cfg, model=ProtocolOnly(cfg.model)))
     for _ in range(20):
@@ -232,6 +246,9 @@ def run_vision_bench(quick: bool = False, repeats: int = 3) -> dict[str, float]:
     res["deap_gens_per_s"] = max(d["gens_per_s"] for d in deaps)
     res["rmga_vs_deap"] = res["rmga_evals_per_s"] / res["deap_evals_per_s"]
     res["rmga_vs_deap_median"] = res["rmga_evals_per_s_median"] / res["deap_evals_per_s_median"]
+    dc = sorted(d["evals_per_cpu_s"] for d in deaps)
+    res["deap_evals_per_s_cpu"] = dc[-1]
+    res["rmga_vs_deap_cpu"] = res["rmga_evals_per_s_cpu"] / res["deap_evals_per_s_cpu"]
 
     for key, unknown, g in (("", ("x", "y", "z"), 10), ("_6dof", None, 15)):
         ms = full_frame_ms(frame, unknown, g, 20 if quick else 60)
@@ -308,6 +325,8 @@ def format_table(res: dict[str, float]) -> str:
         ("fitness reference (NumPy), evals/s", f"{res['numpy_evals_per_s']:,.0f}"),
         ("RM-GA, whole GA (one compiled call per frame), evals/s",
          f"{res['rmga_evals_per_s']:,.0f} / {res['rmga_evals_per_s_median']:,.0f}"),
+        ("  same, by thread CPU time (best / median)",
+         f"{res['rmga_evals_per_s_cpu']:,.0f} / {res['rmga_evals_per_s_cpu_median']:,.0f}"),
         ("RM-GA, interface-only model (a call per generation)",
          f"{res['rmga_generic_evals_per_s']:,.0f} / {res['rmga_generic_evals_per_s_median']:,.0f}"),
         ("RM-GA generations of 60 per s", f"{res['rmga_gens_per_s']:,.0f}"),
@@ -315,6 +334,7 @@ def format_table(res: dict[str, float]) -> str:
          f"{res['deap_evals_per_s']:,.0f} / {res['deap_evals_per_s_median']:,.0f}"),
         ("RM-GA / DEAP evals/s (best; median)",
          f"{res['rmga_vs_deap']:.1f}x; {res['rmga_vs_deap_median']:.1f}x"),
+        ("RM-GA / DEAP by thread CPU time (best)", f"{res['rmga_vs_deap_cpu']:.1f}x"),
         ("image preparation of a 640x480 pair, ms",
          f"{res['prepare_ms']:.2f} / {res['prepare_ms_median']:.2f}"),
         ("RM-GA generations in one 33 ms frame", f"{res['rmga_gens_per_frame_33ms']:.0f}"),

@@ -13,12 +13,15 @@ clock:
 
 and checks that the two kernels agree (max |ΔF| on 20 000 random poses of the window) and
 that the GA's populations after the timed frames are the same. Run:
-``python benchmarks/speed_kernel.py [--base main] [--rounds 15]``.
+``python benchmarks/speed_kernel.py [--base main] [--rounds 15]``; ``--scaling``: instead, a GA
+frame (thread CPU µs, both kernels) for populations 30-240, 5-40 generations per frame and
+320x240 / 1280x960 images.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -68,12 +71,70 @@ def make_evolve(kernel: Any) -> Any:
     return evolve
 
 
+def ga_frame_pair(frame: Any, kernels: dict[str, Any], rounds: int, frames: int,
+                  **kw: Any) -> dict[str, float]:
+    """Min thread CPU µs per GA frame (RMGAConfig(**kw), locked on) of each kernel, paired."""
+    cfg = RMGAConfig(**kw)
+    tr = RMGATracker(cfg)
+    ctx = tr.model.prepare(frame)
+    for _ in range(20):
+        tr.update(frame)
+    cm = ctx.cams
+    args = (ctx.scores, ctx.flat, cm.rot, cm.t, cm.k, cm.dist, cm.has_dist, ctx.centres,
+            ctx.radii, ctx.offsets, ctx.n_inner_samples, ctx.norm)
+    snap = [x.copy() for x in tr.ga.arrays]
+    evolves = {n: make_evolve(k) for n, k in kernels.items()}
+    best = {n: math.inf for n in kernels}
+    gens = cfg.generations_per_frame
+    for r in range(rounds + 1):
+        for n, ev in evolves.items():
+            for x, sn in zip(tr.ga.arrays, snap, strict=True):
+                x[...] = sn
+            c0 = time.thread_time()
+            for _ in range(frames):
+                ev(tr.ga.arrays, gens, *args)
+            if r > 0:  # round 0 compiles
+                best[n] = min(best[n], 1e6 * (time.thread_time() - c0) / frames)
+    return best
+
+
+def scaling(kernels: dict[str, Any], rounds: int) -> None:
+    """How a GA frame's cost grows with population, generations and image size."""
+    from vergence.spatial import look_at
+    from vergence.vision.camera import CameraIntrinsics, StereoRig
+
+    def frame_of(w: int, h: int) -> Any:
+        intr = CameraIntrinsics.from_fov(w, h, 46.0)
+        t = DESIRED_RELATION[:3]
+        rig = StereoRig(intr, intr, look_at([-0.12, 0, 0], t), look_at([0.12, 0, 0], t))
+        return draw_marker(rig, np.array(t) + np.array([0.02, 0.015, -0.04]),
+                           eps_to_quat([0.05, -0.04, 0.08]))
+
+    f640 = frame_of(640, 480)
+    rows = [(f"population {n} (10 generations)", f640, {"population": n}) for n in (30, 60, 120, 240)]
+    rows += [(f"{g} generations (population 60)", f640, {"generations_per_frame": g})
+             for g in (5, 10, 20, 40)]
+    rows += [(f"{w}x{h} (60 x 10)", frame_of(w, h), {}) for w, h in ((320, 240), (1280, 960))]
+    b, t = list(kernels)
+    print(f"load average {os.getloadavg()[0]:.1f}; GA frame, µs (thread CPU time, min of {rounds})")
+    print(f"| GA frame | {b} | this tree | ratio |")
+    print("|---|---|---|---|")
+    for label, fr, kw in rows:
+        r = ga_frame_pair(fr, kernels, rounds, 5, **kw)
+        print(f"| {label} | {r[b]:.0f} | {r[t]:.0f} | {r[b] / r[t]:.2f}x |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--base", default="main")
     ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--scaling", action="store_true",
+                    help="only: GA frame cost against population, generations, image size")
     a = ap.parse_args()
+    if a.scaling:
+        scaling({a.base: base_kernel(a.base), "this tree": this_fitness._kernel}, a.rounds)
+        return
     rig = vergence_rig()
     true = np.array(DESIRED_RELATION[:3]) + np.array([0.02, 0.015, -0.04])
     frame = draw_marker(rig, true, eps_to_quat([0.05, -0.04, 0.08]))

@@ -117,7 +117,11 @@ def longitudinal_section(runs: Path, jobs: list[Job], out: Path, summary: Summar
         f"## 1. {STUDIES['longitudinal']}",
         "",
         "Target `150 − 150 cos(ωt)` mm along the cameras' depth, RM-GA on 3-DoF position "
-        "(60 individuals, 10 generations per frame), 1 frame of latency. Errors along depth "
+        "(60 individuals, 10 generations per frame), 1 frame of latency, estimates accepted by "
+        "the seeds' rule F >= 0.1 (our default evidence rule refuses a pose with a ball "
+        "outside an image: the fixed head's outer ball leaves its images when the target comes "
+        "close, its feedback is cut and the target lost, see `experiments/studies.py`). "
+        "Errors along depth "
         "after half a period (less in runs shorter than 1.05 periods); the hand error is "
         "`W x_E − W x_Ed` for the true target (seed 000 eq. 15). Delays from least-squares "
         "sine fits on the same steady state.",
@@ -213,7 +217,8 @@ def fullsearch_section(runs: Path, jobs: list[Job], out: Path, summary: Summary)
     md = [
         f"## 2. {STUDIES['fullsearch']}",
         "",
-        "Eye-vergence head, RM-GA on 3-DoF position. At six time points the stereo frame is "
+        "Eye-vergence head, RM-GA on 3-DoF position (seeds' F >= 0.1 rule). At six time points "
+        "the stereo frame is "
         "kept and the fitness is computed over `E x` × `E z` (301 × 301, ±150 mm around the "
         "true position, 1 mm steps) with `E y`, the orientation and the camera angles at "
         "their actual values. Positions in mm in the hand frame at exposure; ours first, "
@@ -427,7 +432,8 @@ def lateral_section(runs: Path, jobs: list[Job], out: Path, summary: Summary,
         + (
             "Pose given directly (oracle; no feedback while a ball is outside an image). "
             if not ga
-            else "RM-GA on 3-DoF position in the loop instead of the given pose. "
+            else "RM-GA on 3-DoF position in the loop instead of the given pose, estimates "
+            "accepted by the seeds' rule F >= 0.1. "
         )
         + "Trackability η (eq. 15, smaller is better) and the sine fits use the steady state: the "
         "first period of each run is discarded (less in runs shorter than 1.55 periods, "

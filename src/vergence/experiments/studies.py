@@ -41,6 +41,13 @@ STUDIES = {
 }
 
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
+#: The seeds' studies accept an RM-GA estimate by the seeds' rule, F >= 0.1 (seed 000 Sect. 4:
+#: "the visual servoing feedback would be cut when fitness values become less than 0.1").
+#: Our default evidence rule also refuses a pose with a ball outside an image, which the fixed
+#: head meets whenever the target comes close (its outer ball leaves the images): the feedback
+#: is then cut and the target lost (measured 2026-12-12, longitudinal ω = 1.256 and 0.628: 5 %
+#: and 3 % of frames valid, hand error 177 and 182 mm RMS), a different experiment.
+SEEDS_VALIDITY = "fitness"
 FULLSEARCH_OMEGAS = (0.618, 0.309)
 LATERAL_OMEGAS = (0.2, 0.3, 0.44, 0.6, 0.8, 1.0, 1.5, 2.0, 2.64, 3.5, 5.0, 7.0)
 LATERAL_RMGA_OMEGAS = (0.3, 0.6, 1.0, 2.0, 2.64, 4.0)
@@ -105,7 +112,7 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
                             "run": {"duration": dur, "seed": 1},
                             "robot": {"head": head},
                             "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
-                            "tracker": {"kind": "rmga"},
+                            "tracker": {"kind": "rmga", "validity": SEEDS_VALIDITY},
                         },
                     ),
                 )
@@ -125,7 +132,7 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
                         "run": {"duration": dur, "seed": 2},
                         "robot": {"head": "eye_vergence"},
                         "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": w},
-                        "tracker": {"kind": "rmga"},
+                        "tracker": {"kind": "rmga", "validity": SEEDS_VALIDITY},
                         "record": {"snapshots": snaps},
                     },
                 ),
@@ -166,7 +173,7 @@ def plan(quick: bool = False, only: str | None = None) -> list[Job]:
                             "run": {"duration": dur, "seed": 3},
                             "robot": {"head": head},
                             "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": w},
-                            "tracker": {"kind": "rmga"},
+                            "tracker": {"kind": "rmga", "validity": SEEDS_VALIDITY},
                         },
                     ),
                 )

@@ -218,7 +218,8 @@ class GenomeSpec:
     def params(self, values: ArrayLike) -> F64:
         """(N, n_genes) values of the unknowns → (N, 6) parameters, fixed values filled in."""
         V = np.atleast_2d(np.asarray(values, dtype=np.float64))
-        P = np.tile(self._fixed, (V.shape[0], 1))
+        P = np.empty((V.shape[0], 6))
+        P[:] = self._fixed  # (np.tile: ~5 µs more a call; the refinement calls it ~15 times a frame)
         P[:, self.index] = V
         return P
 

@@ -120,6 +120,8 @@ SPOT_RADIUS = 0.008
 """The blocks' spots (m): part of the object model the controller knows."""
 SPOT_FILL = 0.75
 """A spot sighting counts if its blob is at least this share of a whole disc."""
+SIGHT_WINDOW = 0.5
+"""The store averages a block's sightings of the last this many seconds (EKF loop)."""
 
 
 class ArmModel:
@@ -204,6 +206,8 @@ class HumanoidController:
         self.qd = np.zeros(layout.n)
         self.s_target = S_OPEN
         self.store: dict[str, Spot] = {}
+        self.sightings: dict[str, list[tuple[float, F64]]] = {}
+        """Each block's recent whole-spot sightings (t, p_B), averaged into the store."""
         self.held: str | None = None
         self.st = TaskState(phase="look" if hs.task == "stack" else "find")
         self.goal: Goal | None = None
@@ -280,14 +284,33 @@ class HumanoidController:
             return  # look once
         a, b = (float(v) for v in state.q[self.sl_head])
         R_BC = H_CB(a, b)
+        frozen = self._frozen()
         for name, sp in est.spots.items():
-            if name == self.held:
+            if name == self.held or name == frozen:
                 continue
             # a spot partly hidden (by the gripper) has a biased centroid, and a pixel of
             # disparity is ~1 cm of depth: use only sightings of (nearly) the whole disc
             if sp.area < SPOT_FILL * self._spot_area(sp.p_B, R_BC):
                 continue
-            self.store[name] = Spot(sp.p_B.copy(), float(sp.area), self.t)
+            # the blocks stand still: the stored position is the mean of the sightings of the
+            # last SIGHT_WINDOW s (the stereo scales make them metric, whatever the head pose)
+            seen = [s for s in self.sightings.get(name, []) if self.t - s[0] <= SIGHT_WINDOW]
+            seen.append((self.t, sp.p_B.copy()))
+            self.sightings[name] = seen
+            p = np.mean([s[1] for s in seen], axis=0) if self.loop == "ekf" else sp.p_B.copy()
+            self.store[name] = Spot(p, float(sp.area), self.t)
+
+    def _frozen(self) -> str | None:
+        """The target of the final approach (the block being grasped in ``descend``, the one
+        placed on in ``place``/``release``): measured while the gripper hovered above it; its
+        sightings from here on are not used, the hand or the held block hides part of its spot
+        (a partly hidden spot passing the fill test was seen to move the store by 5-9 mm)."""
+        block, dest = PAIRS[self.st.pair]
+        if self.st.phase == "descend":
+            return block
+        if self.st.phase in ("place", "release"):
+            return dest
+        return None
 
     def _spot_area(self, p_B: F64, R_BC: F64) -> float:
         """Pixels of a whole top spot (a disc facing up) seen at ``p_B``: π (f r / z)² cos."""
@@ -512,6 +535,7 @@ class HumanoidController:
                 assert st.bottom_G is not None
                 dest_p = self.store[dest].p_B
                 self.store[block] = Spot(dest_p + BLOCK_HEIGHT * UP_B, 0.0, self.t)
+                self.sightings[block] = []
                 self.held = None
                 st.hold_B = g_pos + 0.07 * UP_B
                 self._phase("retreat")

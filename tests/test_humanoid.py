@@ -251,3 +251,36 @@ def test_stereo_self_calibration_on_rendered_images_makes_the_pose_metric() -> N
         else:
             np.testing.assert_allclose(est.stereo_scale, [1.0, 1.0])
     assert errs[False] > 0.02 and errs[True] < 0.006, errs
+
+
+def test_final_approach_keeps_the_hover_measurement_of_its_target() -> None:
+    """Look-then-move before the last move: while hovering the target's whole-spot sightings are
+    averaged (0.5 s); in the descent (grasp) or the place, sightings of that target, partly hidden
+    by the hand or the held block, no longer move it; other blocks are still measured."""
+    from vergence.robots.protocols import JointState
+    from vergence.systems.humanoid import stereo_model
+    from vergence.tasks.humanoid import ArmModel, HumanoidController
+    from vergence.vision.gripper_tracker import GripperEstimate, SpotSeen
+
+    hs = HumanoidSection()
+    c = HumanoidController(LAYOUT, ArmModel(nominal_world(hs)), stereo_model(hs), hs, 25.0)
+    q = np.zeros(LAYOUT.n)
+    q[LAYOUT.slice("head")] = (0.0, -0.8)
+    p = {"blue": np.array([0.0, 0.25, 0.45]), "green": np.array([0.08, 0.25, 0.45])}
+
+    def see(t: float, dz: float, area: int = 400) -> None:
+        spots = {n: SpotSeen(v + np.array([0, 0, dz]), (0.0, 0.0), (0.0, 0.0), area) for n, v in p.items()}
+        est = GripperEstimate(t, np.zeros(3), np.array([1.0, 0, 0, 0]), 1.0, True, spots=spots)
+        c.t = t
+        c._spots(est, JointState(t, q, np.zeros(LAYOUT.n)))
+
+    c.st.phase = "reach"  # hovering above blue: sightings 0, +2, -2 mm deep average out
+    for k, dz in enumerate((0.0, 0.002, -0.002)):
+        see(0.04 * k, dz)
+    np.testing.assert_allclose(c.store["blue"].p_B, p["blue"], atol=1e-12)
+    c.st.phase = "descend"
+    see(0.2, 0.009)  # blue's spot half behind the fingers: biased 9 mm
+    np.testing.assert_allclose(c.store["blue"].p_B, p["blue"], atol=1e-12)
+    assert c.store["green"].p_B[2] > p["green"][2] + 0.001  # green is still measured
+    see(0.3, 0.0, area=5)  # a sliver of a spot is never used
+    assert c.store["green"].t == pytest.approx(0.2)

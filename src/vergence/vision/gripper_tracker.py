@@ -15,6 +15,10 @@ the blocks' colour spots measured in the head base frame B.
   again.
 * Spots: the largest blob of each block colour in each image, paired on the same rows, by
   eq. 8 and eq. 9.
+* Stereo self-calibration (``camera_scale``, our extension): the EKF also estimates the two
+  stereo scales (:mod:`vergence.vision.ekf`), learnt from frames with 4 or more LEDs on a
+  nearly still gripper (:meth:`GripperTracker._fit_scale`); the LED windows are placed where
+  the camera model will see the LEDs, and every spot is corrected by the scales.
 
 What it reads: the two images; the rig of the frame (the *model* of the head: baseline, focal
 length, and the pan/tilt encoders through eq. 9, built by the system's source, not the true
@@ -240,7 +244,7 @@ class GripperTracker:
             z[i] = pm.p_B
             covs[i] = pm.cov_B
         first = self.ekf.correct(meas[min(meas)].p_B)
-        c, Pc = self.ekf.x[12:].copy(), self.ekf.P[12:, 12:].copy()
+        c0, Pc0 = self.ekf.x[12:].copy(), self.ekf.P[12:, 12:].copy()  # the scales before
         starts = [np.zeros(3)] + [
             np.array([a, b, c])
             for a in (0.0, np.pi / 2, np.pi, -np.pi / 2)
@@ -249,7 +253,7 @@ class GripperTracker:
         ]
         best: tuple[float, F64, F64] | None = None
         for ang in starts:
-            self.ekf.x[12:], self.ekf.P[12:, 12:] = c, Pc
+            self.ekf.x[12:], self.ekf.P[12:, 12:] = c0, Pc0
             self.ekf.initialize(t, first)
             self.ekf.x[3:6] = ang
             res = self.ekf.update(g, z, covs, iterations=15)

@@ -171,6 +171,14 @@ def humanoid_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -
         default=math.nan,
     )
     summary.put("humanoid.stacking.max_offset_mm", off if math.isfinite(off) else None)
+    per_loop = {
+        lp: (
+            max((max(o.get("max_penetration_mm", {"-": 0.0}).values()) for *_x, o in v), default=math.nan),
+            min((float(o.get("min_gripper_z_mm", math.inf)) for *_x, o in v), default=math.nan),
+        )
+        for lp, v in per.items()
+    }
+    summary.put("humanoid.stacking.ekf_max_penetration_mm", per_loop["ekf"][0])
     summary.put("humanoid.stacking.stereo_scale_err_max", sc_err if math.isfinite(sc_err) else None)
     lines += [
         "Each seed draws a block layout and a mis-calibration of the truth against the controller's "
@@ -190,7 +198,9 @@ def humanoid_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -
         "truth in every EKF run.",
         "",
         f"Deepest contact of a held block with the table or a block: {pen:.2f} mm; lowest point of the "
-        f"gripper: {low:.1f} mm above the table top; safety-layer clamps over all runs: {clamps} "
+        f"gripper: {low:.1f} mm above the table top (EKF loop: {_f(per_loop['ekf'][0])} mm and "
+        f"{_f(per_loop['ekf'][1], 1)} mm; open loop: {_f(per_loop['open_loop'][0])} mm and "
+        f"{_f(per_loop['open_loop'][1], 1)} mm); safety-layer clamps over all runs: {clamps} "
         "(commands always pass the safety layer, so none reached the robot beyond a limit).",
         "",
     ]

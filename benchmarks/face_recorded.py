@@ -81,21 +81,33 @@ def main() -> None:
     ap.add_argument("--turn", type=float, nargs=3, default=(0.5, 0.5, 0.5),
                     help="half-ranges of ε1 ε2 ε3 (pitch, yaw, roll; sin of half the angle)")
     ap.add_argument("--starts", type=int, default=None,
-                    help="random populations on the first frame (default 4; 12 for learned)")
+                    help="random populations on the first frame (default 4; learned: 12)")
     ap.add_argument("--research", type=int, default=None,
-                    help="a whole-window search every N frames (0: off; default 0, 10 for learned)")
+                    help="a whole-window search every N frames (default none; learned: 5)")
+    ap.add_argument("--margin", type=float, default=None,
+                    help="how much fitter the whole-window search must be")
+    ap.add_argument("--aspect", type=float, default=None, help="learned layout: width/height of its cells")
     ap.add_argument("--csv", default="", help="write the GA's rows here")
     a = ap.parse_args()
     learned = a.model == "learned"
-    starts = a.starts if a.starts is not None else (12 if learned else None)
-    research = a.research if a.research is not None else (10 if learned else 0)
+    starts = a.starts  # None: the model's default (4; learned: 12)
+    research = a.research or 0  # 0: the model's default (none; learned: every 5 frames)
     path = recorded_face_video()
     video = read_video(path)
     h, w = video[0].shape[:2]
     kw = {"plane": a.plane} if a.model == "seed" else {}
     t0 = time.perf_counter()
-    rows = track_face_frames(video, hfov_deg=a.hfov, generations=a.generations, seed=a.seed, model=a.model,
-                             depth=tuple(a.depth), turn=tuple(a.turn), starts=starts, research_every=research,
+    model: object = a.model
+    if learned and a.aspect is not None:  # a model object: give --unknown, --research etc. too
+        from dataclasses import replace
+
+        from vergence.vision.face.video import video_model
+
+        m = video_model("learned", z_range=tuple(a.depth))
+        model = replace(m, layout=replace(m.layout, aspect=a.aspect))
+    rows = track_face_frames(video, hfov_deg=a.hfov, generations=a.generations, seed=a.seed, model=model,
+                             depth=tuple(a.depth), turn=tuple(a.turn), starts=starts,
+                             research_every=research, research_margin=a.margin,
                              unknown=tuple(a.unknown.split(",")) if a.unknown else None, **kw)
     wall = time.perf_counter() - t0
     det, haar_ms = haar(video, 20)
@@ -103,7 +115,8 @@ def main() -> None:
     scale = 80.0 / 95.0 if a.model == "seed" else 1.0  # the seed model's width is its skin ellipse's
     c = compare(rows, det, scale)
     print(f"video: carphone (recorded, {len(video)} frames {w}x{h}), model {a.model}, GA seed {a.seed}, "
-          f"hfov {a.hfov}°, depth window {a.depth[0]}-{a.depth[1]} m, first-frame starts {starts or 4}, "
+          f"hfov {a.hfov}°, depth window {a.depth[0]}-{a.depth[1]} m, "
+          f"first-frame starts {starts or 'default'}, "
           f"whole-window search every {research or 'no'} frames")
     print(f"GA face tracker: found {c['ga_found']:.0f}/{len(video)} frames, {ga_ms:.1f} ms/frame (median; "
           f"{1e3 * wall / len(video):.1f} ms/frame with the first frame's search)")

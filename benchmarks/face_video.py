@@ -99,7 +99,7 @@ def main() -> None:
         vw.release()
         video = [img for _, img in _Source(path, "video")]  # what vergence track reads
     assert len(video) == len(frames), (len(video), len(frames))
-    extra = {"starts": 12, "research_every": 10, "turn": tuple(a.turn)} if a.model == "learned" else {}
+    extra = {"turn": tuple(a.turn)} if a.model == "learned" else {}
     rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane, model=a.model,
                              **extra)
     det, haar_ms = haar(video)

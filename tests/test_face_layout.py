@@ -80,7 +80,7 @@ def test_learned_template_tells_faces_from_background_crops() -> None:
 
     from vergence.vision.face.layout import LEARNED_BOX, LearnedFaceLayout
 
-    model = FaceLayoutModel(LearnedFaceLayout(box=LEARNED_BOX))
+    model = FaceLayoutModel(LearnedFaceLayout(box=LEARNED_BOX, photo=False))  # its own training crops
     crops = data.lfw_subset()
     rig = mono_rig(W_IMG, H_IMG, HFOV)
     size = 100  # crop width in the frame, px
@@ -90,10 +90,11 @@ def test_learned_template_tells_faces_from_background_crops() -> None:
     def score(k: int) -> float:
         import cv2
 
-        big = cv2.resize((255 * crops[k]).astype(np.uint8), (size, size), interpolation=cv2.INTER_LINEAR)
+        wide = round(model.layout.aspect * size)  # the crops are squares of a taller face
+        big = cv2.resize((255 * crops[k]).astype(np.uint8), (wide, size), interpolation=cv2.INTER_LINEAR)
         img = np.full((H_IMG, W_IMG), 128, np.uint8)
-        y0, x0 = int(v - size / 2), int(u - size / 2)
-        img[y0 : y0 + size, x0 : x0 + size] = big
+        y0, x0 = round(v - size / 2), round(u - wide / 2)
+        img[y0 : y0 + size, x0 : x0 + wide] = big
         rgb = np.ascontiguousarray(np.stack([img] * 3, axis=-1))
         # grey crops have no skin colour: judge the pattern alone
         m = FaceLayoutModel(model.layout, skin=False)

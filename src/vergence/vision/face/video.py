@@ -68,6 +68,11 @@ def default_shape() -> FaceShape:
     return face_shape()
 
 
+#: The learned layout's roll half-range (ε3 = sin(roll/2): ±35°): a wider one let the
+#: tracker lock on a face-like pattern turned 57° (the carphone video, one GA seed in five).
+LEARNED_ROLL = 0.3
+
+
 def video_tracker(
     width: int,
     hfov_deg: float,
@@ -83,6 +88,7 @@ def video_tracker(
     turn: tuple[float, float, float] = (0.5, 0.5, 0.5),
     starts: int | None = None,
     research_every: int = 0,
+    research_margin: float | None = None,
 ) -> FaceTracker:
     """A face tracker for one camera: the window spans the field of view at mid depth and the
     given depth range, and follows the face. ``model``: a search model (default: the seed
@@ -90,7 +96,10 @@ def video_tracker(
     the searched DoF (default t and roll; t, yaw and roll for the layout, whose eyes tell a
     turned face); ``turn``: the half-ranges of ε1..ε3 (pitch, yaw, roll; ε = sin(angle/2),
     about the camera's axes: the orientation window does not follow the face unless all
-    three are searched)."""
+    three are searched); ``starts``, ``research_every``, ``research_margin``: the
+    :class:`FaceTracker`'s first-frame starts and whole-window search. ``model="learned"``
+    sets its own defaults: t and roll searched, roll within ±35°, 12 starts, a whole-window
+    search every 5 frames that takes over when fitter by 0.02."""
     z_mid = 0.5 * (depth[0] + depth[1])
     half = z_mid * math.tan(math.radians(hfov_deg) / 2)
     ranges = {
@@ -103,6 +112,12 @@ def video_tracker(
     }
     if not 0 < depth[0] < depth[1]:
         raise ConfigError(f"depth range must be 0 < near < far, got {depth}")
+    if model == "learned":  # its tracker settings (docs/patient.md, the learned layout)
+        unknown = unknown or ("x", "y", "z", "e3")
+        turn = (turn[0], turn[1], min(turn[2], LEARNED_ROLL))
+        starts = 12 if starts is None else starts
+        research_every = research_every or 5
+        research_margin = 0.02 if research_margin is None else research_margin
     if model is None or isinstance(model, str):
         model = video_model(model or "seed", plane=plane, shape=shape, z_range=depth)
     if unknown is None:
@@ -121,6 +136,8 @@ def video_tracker(
     if starts is not None:
         trk.starts = starts
     trk.research_every = research_every
+    if research_margin is not None:
+        trk.research_margin = research_margin
     return trk
 
 

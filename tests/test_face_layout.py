@@ -108,3 +108,40 @@ def test_learned_template_tells_faces_from_background_crops() -> None:
     assert np.median(faces) > model.min_correlation > np.median(other)
     assert np.mean(np.array(faces) > model.min_correlation) >= 0.75
     assert np.mean(np.array(other) > model.min_correlation) <= 0.1
+
+
+def test_track_face_learned_on_the_recorded_video(tmp_path) -> None:
+    """`vergence track VIDEO --model face --face-model learned` on the first frames of the
+    recorded carphone video: the face is found, and where OpenCV's cascade boxes it the
+    tracker's centre is near the box's (the benchmark gives the full figures)."""
+    import cv2
+    from typer.testing import CliRunner
+
+    from vergence.cli import app
+    from vergence.vision.offline import read_rows
+
+    frames = read_video(recorded_face_video())[:10]
+    d = tmp_path / "frames"
+    d.mkdir()
+    for k, f in enumerate(frames):
+        cv2.imwrite(str(d / f"{k:03d}.png"), cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    out = tmp_path / "face.csv"
+    res = CliRunner().invoke(
+        app,
+        ["track", str(d), "--model", "face", "--face-model", "learned", "--hfov", "40",
+         "--depth", "0.3,1.0", "--out", str(out), "--seed", "1"],
+        env={"COLUMNS": "200"},
+    )
+    assert res.exit_code == 0, res.output
+    rows = read_rows(out)
+    assert np.mean([r["valid"] > 0.5 for r in rows]) >= 0.8
+    casc = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+    errs = []
+    for f, r in zip(frames, rows, strict=True):
+        det = casc.detectMultiScale(cv2.cvtColor(f, cv2.COLOR_RGB2GRAY), 1.1, 5, minSize=(20, 20))
+        if len(det):
+            x, y, w, h = max(det, key=lambda b: b[2] * b[3])
+            errs.append(np.hypot(r["u"] - (x + w / 2), r["v"] - (y + h / 2)) / w)
+    assert errs and np.median(errs) < 0.15
+    bad = CliRunner().invoke(app, ["track", str(d), "--model", "face", "--face-model", "nose"])
+    assert bad.exit_code == 2 and "seed or learned" in bad.output

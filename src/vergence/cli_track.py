@@ -98,13 +98,19 @@ def track(
              "docs/patient.md)")] = "marker",
     hfov: Annotated[float, typer.Option(
         help="--model face: the camera's horizontal field of view, degrees")] = 60.0,
+    face_model: Annotated[str, typer.Option(
+        help="--model face: seed (the patient scene's skin ellipse) | learned (the learned "
+             "surface/stripe layout, better on real footage; docs/patient.md)")] = "seed",
+    depth: Annotated[str, typer.Option(
+        help="--model face: near,far distance of the face from the camera, m (the search "
+             "window's depth and, for learned, its scale prior)")] = "0.4,1.6",
 ) -> None:
     """Track the marker through a recorded stereo sequence with a rig file, or a face through
     a monocular video (``--model face``)."""
     from vergence.vision.offline import track_sequence, write_rows
 
     if model == "face":
-        _track_face(left, right, out, hfov, fps, population, generations, seed)
+        _track_face(left, right, out, hfov, fps, population, generations, seed, face_model, depth)
         return
     if model != "marker":
         fail(console, ConfigError(f"--model must be marker or face, got {model!r}"))
@@ -176,7 +182,8 @@ def track(
 
 
 def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float | None,
-                population: int, generations: int, seed: int) -> None:
+                population: int, generations: int, seed: int, face_model: str = "seed",
+                depth: str = "0.4,1.6") -> None:
     """``vergence track VIDEO --model face``: :mod:`vergence.vision.face.video`."""
     from vergence.vision.face.video import track_face_frames
     from vergence.vision.offline import _Source, write_rows
@@ -186,6 +193,12 @@ def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float
             raise ConfigError("--model face tracks one camera's video: give one source, not two")
         if not 5.0 < hfov < 170.0:
             raise ConfigError(f"--hfov must be between 5 and 170 degrees, got {hfov}")
+        if face_model not in ("seed", "learned"):
+            raise ConfigError(f"--face-model must be seed or learned, got {face_model!r}")
+        try:
+            near, far = (float(v) for v in depth.split(","))
+        except ValueError:
+            raise ConfigError(f"--depth must be near,far in m, got {depth!r}") from None
         src = _Source(left, "video")
         with Progress(TextColumn("[bold]tracking the face"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), console=console) as prog:
@@ -197,7 +210,8 @@ def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float
                     yield img
 
             rows = track_face_frames(frames(), hfov, fps or 30.0, population=population,
-                                     generations=generations, seed=seed)
+                                     generations=generations, seed=seed, model=face_model,
+                                     depth=(near, far))
         path = write_rows(rows, out)
     except (VergenceError, OSError) as exc:
         fail(console, exc)

@@ -463,9 +463,9 @@ class FaceLayoutModel:
     min_contrast: float = 0.08
     """``"contrast"`` score: the smallest mean S_in − mean S_out in each image."""
     min_correlation: float = 0.3
-    """``"ncc"`` score: the smallest correlation in each image. 0.3 is above 99 % of the
-    LFW subset's 100 background crops with the learned template (their median −0.10; the
-    faces' 0.52, 5th percentile 0.25): ``tests/test_face_layout.py``."""
+    """``"ncc"`` score: the smallest correlation in each image. 0.3 is above 98 % of the
+    LFW subset's 100 background crops with the learned template (their median −0.11; the
+    faces' 0.51, 5th percentile 0.25): ``tests/test_face_layout.py``."""
     min_in_view: float = 0.75
     min_surface: float = 0.15
     score: str = "ncc"

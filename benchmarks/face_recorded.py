@@ -69,6 +69,28 @@ def compare(
     }
 
 
+def strip(video: list[np.ndarray], rows: list[dict], det: list[tuple[float, float, float] | None],
+          path: str) -> None:
+    """Frames 0, 20, .., 100 (3x): the cascade's box green, the GA's cyan (red: not valid)."""
+    tiles = []
+    for i in range(0, min(len(video), 101), 20):
+        im = cv2.resize(video[i], None, fx=3, fy=3, interpolation=cv2.INTER_LINEAR)
+        boxes = [] if det[i] is None else [(det[i], (0, 255, 0))]
+        r = rows[i]
+        boxes.append(((r["u"], r["v"], r["width_px"]), (0, 255, 255) if r["valid"] else (255, 0, 0)))
+        for (u, v, w), col in boxes:
+            if np.isfinite([u, v, w]).all():
+                p0 = (int(3 * (u - w / 2)), int(3 * (v - w / 2)))
+                p1 = (int(3 * (u + w / 2)), int(3 * (v + w / 2)))
+                cv2.rectangle(im, p0, p1, col, 2)
+        cv2.putText(im, f"frame {i}", (6, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2)
+        tiles.append(im)
+    while len(tiles) % 3:
+        tiles.append(np.zeros_like(tiles[0]))
+    grid = np.vstack([np.hstack(tiles[k:k + 3]) for k in range(0, len(tiles), 3)])
+    cv2.imwrite(path, cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="seed", help="seed (the patient scene's model) | layout | learned")
@@ -88,6 +110,7 @@ def main() -> None:
                     help="how much fitter the whole-window search must be")
     ap.add_argument("--aspect", type=float, default=None, help="learned layout: width/height of its cells")
     ap.add_argument("--csv", default="", help="write the GA's rows here")
+    ap.add_argument("--figure", default="", help="write frames 0, 20, .., 100 with both boxes here (PNG)")
     a = ap.parse_args()
     learned = a.model == "learned"
     starts = a.starts  # None: the model's default (4; learned: 12)
@@ -128,6 +151,8 @@ def main() -> None:
           f"90th pct {100 * c['err_p90']:.1f} %")
     print(f"size (GA width / Haar width): median {c['size_median']:.2f}, within ±10 % in "
           f"{100 * c['size_within_10']:.1f} % of the frames both found")
+    if a.figure:
+        strip(video, rows, det, a.figure)
     if a.csv:
         import csv
 

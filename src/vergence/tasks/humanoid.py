@@ -59,6 +59,7 @@ from vergence.robots.kinematic import KinematicModel
 from vergence.robots.protocols import JointCommand, JointState
 from vergence.sim.world import SimWorld
 from vergence.spatial import inv_T
+from vergence.vision.ekf import unsquash
 from vergence.vision.gripper_tracker import GripperEstimate
 from vergence.vision.points import H_CB, StereoModel
 
@@ -168,6 +169,17 @@ class Spot:
     t: float
 
 
+@dataclass(frozen=True)
+class Sighting:
+    """One whole-spot sighting of a block: metric ``p_B`` (this frame's stereo scales), and the
+    point as measured with the head's ``R_BC``, to be corrected by later scales."""
+
+    t: float
+    p_B: F64  # noqa: N815 (the seed's frame superscript)
+    raw_B: F64 | None  # noqa: N815
+    R_BC: F64 | None
+
+
 @dataclass
 class TaskState:
     phase: str = "look"
@@ -206,7 +218,7 @@ class HumanoidController:
         self.qd = np.zeros(layout.n)
         self.s_target = S_OPEN
         self.store: dict[str, Spot] = {}
-        self.sightings: dict[str, list[tuple[float, F64]]] = {}
+        self.sightings: dict[str, list[Sighting]] = {}
         """Each block's recent whole-spot sightings (t, p_B), averaged into the store."""
         self.held: str | None = None
         self.st = TaskState(phase="look" if hs.task == "stack" else "find")
@@ -294,11 +306,23 @@ class HumanoidController:
                 continue
             # the blocks stand still: the stored position is the mean of the sightings of the
             # last SIGHT_WINDOW s (the stereo scales make them metric, whatever the head pose)
-            seen = [s for s in self.sightings.get(name, []) if self.t - s[0] <= SIGHT_WINDOW]
-            seen.append((self.t, sp.p_B.copy()))
+            seen = [s for s in self.sightings.get(name, []) if self.t - s.t <= SIGHT_WINDOW]
+            seen.append(Sighting(self.t, sp.p_B.copy(), sp.raw_B, sp.R_BC))
             self.sightings[name] = seen
-            p = np.mean([s[1] for s in seen], axis=0) if self.loop == "ekf" else sp.p_B.copy()
+            p = self._mean(seen, est.stereo_scale) if self.loop == "ekf" else sp.p_B.copy()
             self.store[name] = Spot(p, float(sp.area), self.t)
+        if self.loop == "ekf":
+            # stored sightings, the frozen target's too, corrected by the latest stereo scales
+            for name, seen in self.sightings.items():
+                if seen and name in self.store and self.store[name].t == seen[-1].t:
+                    self.store[name].p_B = self._mean(seen, est.stereo_scale)
+
+    @staticmethod
+    def _mean(seen: list[Sighting], c: F64) -> F64:
+        """Mean of sightings, each made metric by the stereo scales ``c`` (those the tracker
+        gave it with: the scales of its own frame, where the tracker kept no raw point)."""
+        pts = [s.p_B if s.raw_B is None or s.R_BC is None else unsquash(s.raw_B, s.R_BC, c) for s in seen]
+        return np.asarray(np.mean(pts, axis=0), dtype=np.float64)
 
     def _frozen(self) -> str | None:
         """The target of the final approach (the block being grasped in ``descend``, the one

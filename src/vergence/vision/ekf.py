@@ -77,6 +77,12 @@ def _euler_dR(phi: float, theta: float, psi: float) -> tuple[F64, F64, F64]:
     return Rz @ Ry @ dRx, Rz @ dRy @ Rx, dRz @ Ry @ Rx
 
 
+def unsquash(p_B: F64, R_BC: F64, c: F64) -> F64:
+    """A point measured through the camera model with the head at ``R_BC``, made metric with
+    the stereo scales ``c`` = [c_l, c_d]: ``H_C^B S(c)⁻¹ H_B^C p`` (module docstring)."""
+    return (R_BC * np.array([1 / c[0], 1 / c[0], 1 / c[1]])) @ R_BC.T @ np.asarray(p_B, dtype=np.float64)
+
+
 def pose_matrix(rho: F64) -> F64:
     """``H_G^B(ρ)`` (eq. 10) as a 4x4."""
     T = np.eye(4)
@@ -181,8 +187,7 @@ class GripperEKF:
         """A point measured through the camera model in this frame, made metric: ``S(c)⁻¹ p``."""
         if not self.camera_scale:
             return np.asarray(p_B, dtype=np.float64).copy()
-        c = self.x[12:14]
-        return (self.R_BC * np.array([1 / c[0], 1 / c[0], 1 / c[1]])) @ self.R_BC.T @ p_B
+        return unsquash(p_B, self.R_BC, self.x[12:14])
 
     # --- filter ----------------------------------------------------------------------------
     def initialize(self, t: float, p0: F64, pos_sigma: float = 0.05, ang_sigma: float = 2.0) -> None:

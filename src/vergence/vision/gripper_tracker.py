@@ -87,6 +87,11 @@ class SpotSeen:
     uv_right: tuple[float, float]
     area: int = 0
     """The smaller of the two blobs (px)."""
+    raw_B: F64 | None = None  # noqa: N815 (the seed's frame superscript)
+    """With stereo self-calibration: the point as the camera model measured it (``p_B`` is it
+    corrected by this frame's scales), so a stored sighting can be corrected again later."""
+    R_BC: F64 | None = None
+    """The head's camera orientation in B of that frame (eq. 9)."""
 
 
 @dataclass(frozen=True)
@@ -190,14 +195,25 @@ class GripperTracker:
         hsv_l, hsv_r = to_hsv(frame.left), to_hsv(frame.right)
         spots = measure_spots(hsv_l, hsv_r, sm, R_BC)
         if self.camera_scale:  # the spots made metric by the scales the LEDs calibrate
-            spots = {n: replace(sp, p_B=self.ekf.correct(sp.p_B)) for n, sp in spots.items()}
+            spots = {
+                n: replace(sp, p_B=self.ekf.correct(sp.p_B), raw_B=sp.p_B, R_BC=R_BC)
+                for n, sp in spots.items()
+            }
         if self.phase == "startup":
             return self._startup(frame, sm, R_BC, hsv_l, hsv_r, spots)
         return self._track(frame, sm, R_BC, hsv_l, hsv_r, spots)
 
     def _invalid(self, t: float, reason: str, spots: dict[str, SpotSeen]) -> GripperEstimate:
         return GripperEstimate(
-            t, np.full(3, np.nan), np.array([1.0, 0, 0, 0]), 0.0, False, reason, spots=spots, phase=self.phase
+            t,
+            np.full(3, np.nan),
+            np.array([1.0, 0, 0, 0]),
+            0.0,
+            False,
+            reason,
+            spots=spots,
+            phase=self.phase,
+            stereo_scale=self.ekf.scales(),
         )
 
     def _startup(

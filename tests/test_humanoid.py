@@ -284,3 +284,37 @@ def test_final_approach_keeps_the_hover_measurement_of_its_target() -> None:
     assert c.store["green"].p_B[2] > p["green"][2] + 0.001  # green is still measured
     see(0.3, 0.0, area=5)  # a sliver of a spot is never used
     assert c.store["green"].t == pytest.approx(0.2)
+
+
+def test_stored_sightings_follow_the_latest_stereo_scales() -> None:
+    """A stored (even a frozen) target is kept as the camera model measured it and corrected by
+    the newest stereo scales: when the filter's depth scale moves from 1.09 to 1.108, the stored
+    spot moves with it instead of keeping the 1.09 one."""
+    from vergence.robots.protocols import JointState
+    from vergence.systems.humanoid import stereo_model
+    from vergence.tasks.humanoid import ArmModel, HumanoidController
+    from vergence.vision.ekf import unsquash
+    from vergence.vision.gripper_tracker import GripperEstimate, SpotSeen
+
+    hs = HumanoidSection()
+    c = HumanoidController(LAYOUT, ArmModel(nominal_world(hs)), stereo_model(hs), hs, 25.0)
+    q = np.zeros(LAYOUT.n)
+    q[LAYOUT.slice("head")] = (0.1, -0.8)
+    R = H_CB(0.1, -0.8)
+    raw = np.array([0.0, 0.25, 0.45])
+
+    def frame(t: float, scales: tuple[float, float], spots: bool) -> None:
+        s = np.array(scales)
+        seen = {"blue": SpotSeen(unsquash(raw, R, s), (0.0, 0.0), (0.0, 0.0), 400, raw, R)} if spots else {}
+        est = GripperEstimate(
+            t, np.zeros(3), np.array([1.0, 0, 0, 0]), 1.0, True, spots=seen, stereo_scale=s
+        )
+        c.t = t
+        c._spots(est, JointState(t, q, np.zeros(LAYOUT.n)))
+
+    c.st.phase = "reach"
+    frame(0.0, (1.05, 1.09), True)
+    c.st.phase = "descend"  # frozen: blue is not measured any more, the scales still improve
+    frame(0.5, (1.05, 1.108), False)
+    np.testing.assert_allclose(c.store["blue"].p_B, unsquash(raw, R, np.array([1.05, 1.108])), atol=1e-12)
+    assert np.linalg.norm(c.store["blue"].p_B - unsquash(raw, R, np.array([1.05, 1.09]))) > 0.005

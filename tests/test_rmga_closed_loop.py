@@ -148,3 +148,34 @@ def test_distractors_do_not_capture_the_ga(tmp_path: Path, seed: int) -> None:
     assert k is not None and k < 10
     after = np.nan_to_num(e3[k:], nan=np.inf)
     assert after.max() < LOCK_M, f"max error after lock-on {after.max() * 1e3:.1f} mm"
+
+
+def test_fixed_head_keeps_its_feedback_while_a_ball_leaves_the_images(tmp_path: Path) -> None:
+    """A fixed head's outer (red) ball leaves both images when the target comes close
+    (seed 001's longitudinal motion at ω = 1.256): with the position searched (3-DoF) the
+    two balls seen in both images pin the pose, so the estimate stays valid and accurate;
+    with the orientation searched the same frame is refused, naming the ball."""
+    from dataclasses import replace
+
+    cfg = RunConfig.model_validate({
+        "run": {"duration": 3.0, "seed": 1}, "robot": {"head": "fixed"},
+        "target": {"trajectory": "longitudinal", "amplitude": 0.15, "omega": 1.256},
+        "tracker": {"kind": "rmga", "unknown": ["x", "y", "z"]}, "record": {"every": 10}})
+    loop = ClosedLoop(cfg)
+    try:
+        loop.run(tmp_path / "fixed.h5")
+        frame = loop.system.source.capture()
+        model = loop.tracker.model  # type: ignore[attr-defined]
+    finally:
+        loop.close()
+    fr = RunFile(tmp_path / "fixed.h5").frame
+    valid = np.asarray(fr["valid"]).astype(bool)
+    assert valid.mean() >= 0.95
+    err = np.linalg.norm(np.asarray(fr["est"])[valid, :3] - np.asarray(fr["true"])[valid, :3], axis=1)
+    assert err.max() < 0.005
+    pose = np.asarray(fr["est_ref"])[-1]
+    ctx = model.prepare(frame)
+    assert model.orientation_known
+    assert model.evidence(ctx, pose).valid
+    six = replace(model, orientation_known=False).evidence(ctx, pose)
+    assert not six.valid and "red ball out of the" in six.reason

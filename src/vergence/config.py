@@ -124,8 +124,9 @@ class TrackerSection(_M):
         True, description="RM-GA: refine the best pose on the balls' sub-pixel outlines "
         "(false: the seeds' pure GA)")
     validity: Literal["evidence", "fitness"] = Field(
-        "evidence", description="RM-GA: 'evidence' = every ball matched in both images and "
-        "not on the window edge; 'fitness' = the seeds' F >= 0.1 rule")
+        "evidence", description="RM-GA: 'evidence' = every ball in view matched in both images "
+        "(a position search may lose one from view while two are seen in both) and not on the "
+        "window edge; 'fitness' = the seeds' F >= 0.1 rule")
     follow: bool = Field(
         True, description="RM-GA: the search window follows the target (false: fixed, as in "
         "the seeds)")

@@ -118,9 +118,8 @@ def longitudinal_section(runs: Path, jobs: list[Job], out: Path, summary: Summar
         "",
         "Target `150 − 150 cos(ωt)` mm along the cameras' depth, RM-GA on 3-DoF position "
         "(60 individuals, 10 generations per frame), 1 frame of latency, estimates accepted by "
-        "the seeds' rule F >= 0.1 (our default evidence rule refuses a pose with a ball "
-        "outside an image: the fixed head's outer ball leaves its images when the target comes "
-        "close, its feedback is cut and the target lost, see `experiments/studies.py`). "
+        "the seeds' rule F >= 0.1, as in the seeds (`experiments/studies.py` says what our "
+        "evidence rule did with the fixed head before it was fixed). "
         "Errors along depth "
         "after half a period (less in runs shorter than 1.05 periods); the hand error is "
         "`W x_E − W x_Ed` for the true target (seed 000 eq. 15). Delays from least-squares "

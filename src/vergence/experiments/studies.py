@@ -43,10 +43,12 @@ STUDIES = {
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
 #: The seeds' studies accept an RM-GA estimate by the seeds' rule, F >= 0.1 (seed 000 Sect. 4:
 #: "the visual servoing feedback would be cut when fitness values become less than 0.1").
-#: Our default evidence rule also refuses a pose with a ball outside an image, which the fixed
-#: head meets whenever the target comes close (its outer ball leaves the images): the feedback
-#: is then cut and the target lost (measured 2026-12-12, longitudinal ω = 1.256 and 0.628: 5 %
-#: and 3 % of frames valid, hand error 177 and 182 mm RMS), a different experiment.
+#: Our evidence rule once also refused a position-search pose with a ball outside an image,
+#: which the fixed head meets whenever the target comes close (its outer ball leaves the
+#: images): its feedback was cut and the target lost (measured 2026-12-12, longitudinal
+#: ω = 1.256 and 0.628: 5 % and 3 % of frames valid, hand error 177 and 182 mm RMS). It now
+#: accepts such a pose when two balls are seen in both images (``MarkerHueModel.
+#: orientation_known``); the seeds' rule stays the faithful choice for their studies.
 SEEDS_VALIDITY = "fitness"
 FULLSEARCH_OMEGAS = (0.618, 0.309)
 LATERAL_OMEGAS = (0.2, 0.3, 0.44, 0.6, 0.8, 1.0, 1.5, 2.0, 2.64, 3.5, 5.0, 7.0)

@@ -22,7 +22,9 @@ Per frame, :class:`RMGATracker`:
    * ``"evidence"`` (default): the model's evidence at the final pose (every ball seen and
      its outline where the pose puts it, in both images: :meth:`MarkerHueModel.evidence
      <vergence.vision.hue.model.MarkerHueModel.evidence>`), and never on the edge of the
-     search window (the optimum may lie outside it);
+     search window (the optimum may lie outside it); in a position search (no ε unknown) a
+     ball outside an image is allowed while two balls are seen in both images
+     (``MarkerHueModel.orientation_known``, set here);
    * ``"fitness"``: the seeds' rule, valid when F ≥ 0.1 (seed 000 Sect. 4), for the
      reproduction studies;
 
@@ -48,7 +50,7 @@ real-time budget (``vergence bench``; figures in ``benchmarks/rmga_acceptance.py
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -170,6 +172,10 @@ class RMGATracker:
     def __init__(self, config: RMGAConfig | None = None) -> None:
         self.config = config or RMGAConfig()
         self.model = self.config.model
+        if isinstance(self.model, MarkerHueModel) and not any(
+                u.startswith("e") for u in self.config.unknown):
+            # position search: the evidence may do without a ball outside an image
+            self.model = replace(self.model, orientation_known=True)
         self.window = SearchWindow(self.config.genome, self.config.window)
         self.ga = RealTimeGA(self.config.ga, self.window.genome, self.config.seed)
         self.reset(self.config.seed)

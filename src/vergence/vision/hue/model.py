@@ -54,6 +54,14 @@ class MarkerHueModel:
     refinement: RefineSettings = field(default_factory=RefineSettings)
     min_inner: float = 0.5
     min_in_view: float = 0.75
+    orientation_known: bool = False
+    """The marker's orientation is given, not searched (3-DoF position search, as in the
+    seeds' studies): then a ball outside an image is no evidence against a pose in which at
+    least :attr:`min_balls_in_both` balls are seen in both images (two triangulated balls pin
+    the position; a fixed head's outer ball leaves its images whenever the target comes
+    close). With orientation searched every ball must be in view, since a turn about the
+    other two balls' axis is only pinned by the third."""
+    min_balls_in_both: int = 2
     max_outline_px: float = 1.0
     """Largest median distance (px) of a ball's outline from the edges found around it."""
     min_edges: float = 1.0 / 3.0
@@ -106,6 +114,7 @@ class MarkerHueModel:
         balls = self.sampling.marker.balls
         problems = []
         outlines = []
+        out_of_view = []
         for c, side in enumerate(SIDES):
             if all(ev[c, k, 0] < self.min_inner for k in range(len(balls))):
                 problems.append(f"no ball seen in the {side} image")
@@ -113,7 +122,7 @@ class MarkerHueModel:
             for k, b in enumerate(balls):
                 inner, view = ev[c, k, 0], ev[c, k, 2]
                 if view < self.min_in_view:
-                    problems.append(f"{b.name} ball out of the {side} image")
+                    out_of_view.append(f"{b.name} ball out of the {side} image")
                 elif inner < self.min_inner:
                     problems.append(f"{b.name} ball not seen in the {side} image "
                                     f"(inner {inner:.2f})")
@@ -125,6 +134,12 @@ class MarkerHueModel:
                                     f"{side} image")
         if len(outlines) > self.max_bad_outlines:
             problems.extend(outlines)
+        if out_of_view:
+            seen_in_both = sum(
+                all(ev[c, k, 2] >= self.min_in_view and ev[c, k, 0] >= self.min_inner
+                    for c in range(len(SIDES))) for k in range(len(balls)))
+            if not (self.orientation_known and seen_in_both >= self.min_balls_in_both):
+                problems = out_of_view + problems
         detail = np.concatenate([ev, count[..., None], med[..., None]], axis=-1)
         return Evidence(not problems, "; ".join(problems), detail)
 

@@ -30,12 +30,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from vergence.control.controller import Controller, Observation
+from vergence.control.controller import Observation
 from vergence.control.hand_eye import HandEyeController
 from vergence.robots.protocols import JointCommand, JointState, StereoSource
 from vergence.sim.optics import OpenLoopEyeAngles
-from vergence.sim.world import MJ_TO_CV, SimWorld
-from vergence.spatial import inv_T, make_T
+from vergence.sim.world import SimWorld
+from vergence.spatial import inv_T
 from vergence.vision.camera import StereoRig
 from vergence.vision.frame import StereoFrame
 
@@ -103,11 +103,6 @@ class OpenLoopEyesController:
     def task_error(self) -> F64:
         return self.inner.task_error()
 
-    def __getattr__(self, name: str) -> Any:  # the inner controller's extras (hand, eye, ...)
-        if name in ("inner", "angles", "head"):
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
 
 class _HeadKinematics:
     """Camera poses in Σ_ref for given head angles, on a scratch copy of the world's data."""
@@ -117,29 +112,25 @@ class _HeadKinematics:
         self.data = mujoco.MjData(world.model)
         self.qadr = world.qadr[head]
 
-    def rig(self, told: StereoRig, true_q: F64, believed: F64) -> StereoRig:
-        """``told`` (the rig at the true angles, possibly with a calibration error applied
-        after the kinematics) moved to the believed head angles: each camera pose is
+    def rig(self, told: StereoRig, believed: F64) -> StereoRig:
+        """``told`` (the rig at the world's true angles, possibly with a calibration error
+        applied after the kinematics) moved to the believed head angles: each camera pose is
         left-multiplied by T_ref_cam(believed) · T_ref_cam(true)⁻¹."""
+        true, bel = self._cameras(None), self._cameras(believed)
+        return replace(told, T_ref_left=bel[0] @ inv_T(true[0]) @ told.T_ref_left,
+                       T_ref_right=bel[1] @ inv_T(true[1]) @ told.T_ref_right)
+
+    def _cameras(self, head_q: F64 | None) -> tuple[F64, F64]:
+        """(left, right) ``ref T_cam`` with the head at ``head_q`` (None: the world's angles),
+        both computed here the same way so that equal angles give bit-equal poses."""
         w, d = self.world, self.data
         d.qpos[:] = w.data.qpos
-        poses = {}
-        for tag, q in (("true", true_q), ("believed", believed)):
-            d.qpos[self.qadr] = q
-            mujoco.mj_kinematics(w.model, d)
-            mujoco.mj_camlight(w.model, d)  # camera poses (not part of mj_kinematics)
-            T_wr = make_T(d.site_xmat[w.ref_site].reshape(3, 3), d.site_xpos[w.ref_site])
-            T_rw = inv_T(T_wr)
-            for side in ("left", "right"):
-                cid = w.cam_ids[side]
-                T_wc = make_T(d.cam_xmat[cid].reshape(3, 3) @ MJ_TO_CV, d.cam_xpos[cid])
-                poses[tag, side] = T_rw @ T_wc
-        return replace(
-            told,
-            T_ref_left=poses["believed", "left"] @ inv_T(poses["true", "left"]) @ told.T_ref_left,
-            T_ref_right=poses["believed", "right"] @ inv_T(poses["true", "right"])
-            @ told.T_ref_right,
-        )
+        if head_q is not None:
+            d.qpos[self.qadr] = head_q
+        mujoco.mj_kinematics(w.model, d)
+        mujoco.mj_camlight(w.model, d)  # camera poses (not part of mj_kinematics)
+        T_rw = inv_T(w.site_pose(w.ref_site, d))
+        return T_rw @ w.camera_pose("left", d), T_rw @ w.camera_pose("right", d)
 
 
 class BelievedRigSource:
@@ -156,8 +147,7 @@ class BelievedRigSource:
         self._kin = _HeadKinematics(world, head)
 
     def _rig(self, told: StereoRig) -> StereoRig:
-        q = self.world.data.qpos[self.world.qadr[self.head]].copy()
-        return self._kin.rig(told, q, self.angles.believed)
+        return self._kin.rig(told, self.angles.believed)
 
     def capture(self) -> StereoFrame:
         f = self.inner.capture()
@@ -185,7 +175,8 @@ class StagedBelievedRigSource(BelievedRigSource):
 
 
 def open_loop_eyes(controller: HandEyeController, source: StereoSource, world: SimWorld,
-                   angles: OpenLoopEyeAngles, head: slice) -> tuple[Controller, StereoSource]:
+                   angles: OpenLoopEyeAngles, head: slice
+                   ) -> tuple[OpenLoopEyesController, StereoSource]:
     """The system's controller and source with the head group run open loop."""
     src: BelievedRigSource
     if hasattr(source, "expose") and hasattr(source, "develop"):

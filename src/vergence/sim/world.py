@@ -91,10 +91,10 @@ class SimWorld:
         mujoco.mj_step1(self.model, self.data)
 
     # --- kinematics --------------------------------------------------------------------
-    def site_pose(self, site: int | str) -> F64:
-        """``W T_site`` of a site (id or name)."""
+    def site_pose(self, site: int | str, data: mujoco.MjData | None = None) -> F64:
+        """``W T_site`` of a site (id or name), from ``data`` (default: this world's)."""
         sid = site if isinstance(site, int) else self.model.site(site).id
-        d = self.data
+        d = self.data if data is None else data
         return make_T(d.site_xmat[sid].reshape(3, 3), d.site_xpos[sid])
 
     def site_jacobian(self, site: int | str, cols: NDArray[np.int_] | None = None) -> F64:
@@ -113,11 +113,12 @@ class SimWorld:
         """(6, n) geometric Jacobian of Σ_E over the joints of the end-effector's group."""
         return self.site_jacobian(self.ee_site, self.ee_cols)
 
-    def camera_pose(self, side: str) -> F64:
-        """``W T_C`` of one camera in the OpenCV convention."""
+    def camera_pose(self, side: str, data: mujoco.MjData | None = None) -> F64:
+        """``W T_C`` of one camera in the OpenCV convention, from ``data`` (default: this
+        world's)."""
         cid = self.cam_ids[side]
-        R = self.data.cam_xmat[cid].reshape(3, 3) @ MJ_TO_CV
-        return make_T(R, self.data.cam_xpos[cid])
+        d = self.data if data is None else data
+        return make_T(d.cam_xmat[cid].reshape(3, 3) @ MJ_TO_CV, d.cam_xpos[cid])
 
     def stereo_rig(self) -> StereoRig:
         """The rig at this instant, with the robot model's reference site as reference frame."""

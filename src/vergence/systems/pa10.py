@@ -17,6 +17,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -44,6 +46,9 @@ from vergence.spatial import make_T
 from vergence.systems.base import System, configured_tracker, target_motion
 from vergence.vision.camera import CameraIntrinsics
 from vergence.vision.tracker import PoseTracker
+
+if TYPE_CHECKING:
+    from vergence.sim.open_loop_eyes import OpenLoopEyesController
 
 F64 = NDArray[np.float64]
 
@@ -162,21 +167,21 @@ def build(cfg: RunConfig, tracker: PoseTracker | None = None) -> System:
         if not isinstance(controller, HandEyeController):
             raise ConfigError("camera.eye_open_loop needs control.law = 'velocity' (the seed 002 "
                               "law commands the eyes by acceleration every tick)")
-        controller, source = _open_loop_eyes(cfg, world, controller, source, q0)
-    angle_error = getattr(controller, "angle_error", None)
+        open_loop, source = _open_loop_eyes(cfg, world, controller, source, q0)
+        controller = open_loop
     sy = System(
         name=NAME, robot=robot, source=source, scene=SimScene(world, motion), tracker=trk,
         controller=controller,
         safety=safety, end_effector=ROBOT.end_effector, reference=ROBOT.reference,
         intrinsics=(intr, intr), target_points=points, world=world,
     )
-    if angle_error is not None:  # the open-loop head's angle error goes into the run file
-        sy.outcome = lambda: {"eye_open_loop": angle_error()}
+    if cfg.camera.eye_open_loop:  # the open-loop head's angle error goes into the run file
+        sy.outcome = lambda: {"eye_open_loop": open_loop.angle_error()}
     return sy
 
 
 def _open_loop_eyes(cfg: RunConfig, world: SimWorld, controller: HandEyeController,
-                    source: StereoSource, q0: F64) -> tuple[Controller, StereoSource]:
+                    source: StereoSource, q0: F64) -> tuple[OpenLoopEyesController, StereoSource]:
     """The head run open loop: believed angles from the integrated increments (limited to
     ``camera.eye_step_limit_rad`` per frame), each motor's step-size error drawn once from
     ``camera.calibration_seed``, step noise seeded by ``run.seed``."""

@@ -21,10 +21,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import numpy as np
 
-from vergence.analysis.fidelity import _f, _table, depth_error
-from vergence.analysis.frequency import steady_state_start, tracking_errors
+from vergence.analysis.fidelity import _f, _table, depth_scores, t0_of
 from vergence.analysis.summary import Summary
 from vergence.errors import RunFileError
 from vergence.experiments.execute import job_path
@@ -40,21 +38,12 @@ _BESIDE = {"fixed (lens study)": "lens_pinhole_fixed", "eye, angles read back (l
 def _scores(rf: RunFile, omega: float) -> dict[str, float]:
     """GA error along depth after half a period (as the lens study), bias, hand error, and the
     head's true − believed angle RMS (mrad, worst joint; NaN where the run has none)."""
-    cfg = tomllib.loads(rf.config_toml)
-    dur = float(cfg["run"]["duration"])
-    periods = dur * omega / (2 * math.pi)
-    t0 = steady_state_start(omega, dur, float(min(0.5, max(0.0, periods - 0.55))))
-    e = tracking_errors(rf, 0, t0)
-    de = depth_error(rf, t0)
+    dur = float(tomllib.loads(rf.config_toml)["run"]["duration"])
+    r = depth_scores(rf, t0_of(dur, omega, 0.5))
     ang = json.loads(str(rf.attrs.get("outcome", "{}"))).get("eye_open_loop", {})
     rms = ang.get("rms_rad")
-    return {
-        "rms": e["estimate_rms"] * 1e3,
-        "bias": float(np.mean(de)) * 1e3 if len(de) else math.nan,
-        "valid": e["estimate_valid_fraction"],
-        "hand": e["hand_rms"] * 1e3,
-        "angle_mrad": max(rms) * 1e3 if rms else math.nan,
-    }
+    r["angle_mrad"] = max(rms) * 1e3 if rms else math.nan
+    return r
 
 
 def _beside(runs: Path, omega: float) -> dict[str, dict[str, float]]:

@@ -42,9 +42,14 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def _t0(j: Job, want: float) -> float:
-    dur = float(j.config["run"]["duration"])
-    periods = dur * j.omega / (2 * math.pi)
-    return steady_state_start(j.omega, dur, float(min(want, max(0.0, periods - 0.55))))
+    return t0_of(float(j.config["run"]["duration"]), j.omega, want)
+
+
+def t0_of(duration: float, omega: float, want: float) -> float:
+    """Start of the steady state: ``want`` periods discarded, fewer in a run too short to
+    keep 0.55 period after them."""
+    periods = duration * omega / (2 * math.pi)
+    return steady_state_start(omega, duration, float(min(want, max(0.0, periods - 0.55))))
 
 
 def depth_error(rf: RunFile, t_start: float) -> F64:
@@ -54,6 +59,20 @@ def depth_error(rf: RunFile, t_start: float) -> F64:
     sel = np.asarray(tk["t"]) >= t_start
     e = (np.asarray(tk["target_est"])[sel, :3] - np.asarray(tk["target_true"])[sel, :3]) @ DEPTH
     return np.asarray(e[np.isfinite(e)], dtype=np.float64)
+
+
+def depth_scores(rf: RunFile, t0: float) -> dict[str, float]:
+    """From ``t0`` on, in mm: GA error RMS along depth (valid rows), the bias (mean estimate
+    − truth along depth) and its ripple (sd), the valid fraction, the hand error RMS."""
+    e = tracking_errors(rf, 0, t0)
+    de = depth_error(rf, t0)
+    return {
+        "rms": e["estimate_rms"] * 1e3,
+        "bias": float(np.mean(de)) * 1e3 if len(de) else math.nan,
+        "sd": float(np.std(de)) * 1e3 if len(de) else math.nan,
+        "valid": e["estimate_valid_fraction"],
+        "hand": e["hand_rms"] * 1e3,
+    }
 
 
 def _lens_of(rf: RunFile) -> tuple[list[float], bool]:
@@ -77,16 +96,7 @@ def lens_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> st
     for j, rf in items:
         dist, known = _lens_of(rf)
         k1 = dist[0] if dist else 0.0
-        t0 = _t0(j, 0.5)
-        e = tracking_errors(rf, 0, t0)
-        de = depth_error(rf, t0)
-        r = {
-            "rms": e["estimate_rms"] * 1e3,
-            "bias": float(np.mean(de)) * 1e3 if len(de) else math.nan,
-            "sd": float(np.std(de)) * 1e3 if len(de) else math.nan,
-            "valid": e["estimate_valid_fraction"],
-            "hand": e["hand_rms"] * 1e3,
-        }
+        r = depth_scores(rf, _t0(j, 0.5))
         res[(known, j.head, j.omega)] = r
         key = f"longitudinal.lens.w{j.omega:.3f}.{j.head}" + (".known" if known else "")
         summary.put(f"{key}.ga_err_rms_mm", r["rms"])
@@ -240,6 +250,23 @@ def sections(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> list[s
 
 
 # --- seed 002 as printed -----------------------------------------------------------------------
+def _threshold_lines(th: dict[str, tuple[float, float]], est: dict[str, float]) -> list[str]:
+    """One line per head: the loss-of-sight bracket from the ω grid, its midpoint and the
+    paper's value (kept at every ω, lost at every ω, or kept up to / lost at)."""
+    lines = []
+    for head, (kept, lost) in th.items():
+        if kept == 0.0:
+            lines.append(f"{head}: lost at every ω tried (from {_f(lost, 2)} rad/s; paper "
+                         f"{PAPER_LATERAL[head]})")
+        elif math.isfinite(lost):
+            lines.append(f"{head}: kept up to {kept:.2f}, lost at {lost:.2f} rad/s "
+                         f"(≈ {est[head]:.2f}; paper {PAPER_LATERAL[head]})")
+        else:
+            lines.append(f"{head}: kept at every ω tried (up to {kept:.2f} rad/s; paper "
+                         f"{PAPER_LATERAL[head]})")
+    return lines
+
+
 def _put_thresholds(summary: Summary, prefix: str, th: dict[str, tuple[float, float]]
                     ) -> tuple[dict[str, float], float]:
     """Summary keys of a lateral loss-of-sight study from its grid brackets ``(kept, lost)``
@@ -271,18 +298,7 @@ def seed002_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
     rows, curves = _lateral_table(items, False)
     th = _thresholds(curves)
     est, ratio = _put_thresholds(summary, "seed002", th)
-    lines = []
-    for head, (kept, lost) in th.items():
-        mid = est[head]
-        if kept == 0.0:
-            lines.append(f"{head}: lost at every ω tried (from {_f(lost, 2)} rad/s; paper "
-                         f"{PAPER_LATERAL[head]})")
-        elif math.isfinite(lost):
-            lines.append(f"{head}: kept up to {kept:.2f}, lost at {lost:.2f} rad/s (≈ {mid:.2f}; "
-                         f"paper {PAPER_LATERAL[head]})")
-        else:
-            lines.append(f"{head}: kept at every ω tried (up to {kept:.2f} rad/s; paper "
-                         f"{PAPER_LATERAL[head]})")
+    lines = _threshold_lines(th, est)
     fig = "seed002_curves.png"
     _lateral_figure(curves, out / fig)
     header = ["ω rad/s", "head", "in view %", "lost", "η hand", "η right", "η left", "EE gain dB",
@@ -550,15 +566,7 @@ def lateral_identified_section(runs: Path, jobs: list[Job], out: Path, summary: 
     rows, curves = _lateral_table(items, False)
     th = _thresholds(curves)
     est, ratio = _put_thresholds(summary, "lateral.identified", th)
-    lines = []
-    for head, (kept, lost) in th.items():
-        mid = est[head]
-        if kept == 0.0:
-            lines.append(f"{head}: lost at every ω tried (from {_f(lost, 2)} rad/s; paper "
-                         f"{PAPER_LATERAL[head]})")
-        else:
-            lines.append(f"{head}: kept up to {kept:.2f}, lost at {_f(lost, 2)} rad/s "
-                         f"(≈ {_f(mid, 2)}; paper {PAPER_LATERAL[head]})")
+    lines = _threshold_lines(th, est)
     fx = est.get("fixed", math.nan)
     paper_ratio = PAPER_LATERAL["eye_vergence"] / PAPER_LATERAL["fixed"]
     fig = "lateral_identified_curves.png"

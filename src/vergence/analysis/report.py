@@ -553,7 +553,7 @@ def build_report(runs: Path, jobs: list[Job], out: Path, meta: dict[str, str]) -
         f"`{meta.get('command', 'vergence reproduce')}` "
         f"({meta.get('mode', 'full')} set, {len(jobs)} runs, {meta.get('wall', '?')} wall) on "
         f"{platform.machine()} / {platform.system()} with {os.cpu_count()} cores, "
-        f"{meta.get('workers', meta.get('cores', '?'))} worker process(es); "
+        f"{meta.get('workers', '?')} worker process(es); "
         f"vergence {v['vergence']}, MuJoCo {v['mujoco']}, Python {v['python']}.",
         "",
         "Every number below is computed from the run files (HDF5, schema in "

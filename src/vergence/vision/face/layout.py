@@ -51,7 +51,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from vergence.vision.face.model import SIDES, face_kernel, luma
+from vergence.vision.face.model import (
+    SIDES,
+    contrast_problem,
+    depth_shift_proposals,
+    face_kernel,
+    face_seen_problem,
+    luma,
+)
 from vergence.vision.frame import StereoFrame
 from vergence.vision.ga.kernels import CameraArrays, apply_rt, bilinear, pose_rt, to_camera, to_pixel
 from vergence.vision.ga.model import Evidence, Refined
@@ -572,21 +579,14 @@ class FaceLayoutModel:
         det = self._run(ctx, np.asarray(pose, dtype=np.float64).reshape(1, 7), f)[0]
         problems = []
         for c, side in enumerate(SIDES):
-            m_in, m_out, view = det[c, 0], det[c, 1], det[c, 2]
-            if view < self.min_in_view:
-                problems.append(f"face out of the {side} image ({100 * view:.0f} % in view)")
-            elif m_in < self.min_surface:
-                problems.append(
-                    f"nothing lit where the face should be in the {side} image (brightness {m_in:.2f})"
-                )
-            elif self.score == "ncc" and det[c, 4] < self.min_correlation:
-                problems.append(
-                    f"no face in the {side} image (correlation {det[c, 4]:.2f} < {self.min_correlation})"
-                )
-            elif self.score != "ncc" and m_in - m_out < self.min_contrast:
-                problems.append(
-                    f"no face in the {side} image (contrast {m_in - m_out:.2f} < {self.min_contrast})"
-                )
+            p = face_seen_problem(det[c], side, self.min_in_view, self.min_surface)
+            if p is None and self.score == "ncc":
+                if det[c, 4] < self.min_correlation:
+                    p = f"no face in the {side} image (correlation {det[c, 4]:.2f} < {self.min_correlation})"
+            elif p is None:
+                p = contrast_problem(det[c], side, self.min_contrast)
+            if p:
+                problems.append(p)
         return Evidence(not problems, "; ".join(problems), det)
 
     def propose(self, ctx: LayoutContext, pose: F64) -> F64:
@@ -597,14 +597,7 @@ class FaceLayoutModel:
         h = self.layout.width
         k = np.array([0.7, 0.8, 0.87, 0.93, 1.0, 1.07, 1.15, 1.25, 1.4])
         g = np.array([-0.16, -0.08, 0.0, 0.08, 0.16]) * h
-        K, DX, DY, Q = np.meshgrid(k, g, g, [0, 1], indexing="ij")
-        K, DX, DY, Q = K.ravel(), DX.ravel(), DY.ravel(), Q.ravel()
-        out = np.tile(P, (K.size, 1))
-        out[:, :3] = P[:3] * K[:, None]
-        out[:, 0] += DX * K
-        out[:, 1] += DY * K
-        out[Q == 1, 3:] = (1.0, 0.0, 0.0, 0.0)
-        return out
+        return depth_shift_proposals(P, k, g)
 
     def refine(self, ctx: LayoutContext, values: F64, to_poses: Callable[[F64], F64]) -> Refined | None:
         return None

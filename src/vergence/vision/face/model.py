@@ -261,6 +261,38 @@ def face_kernel(
         out[i] = max(0.0, 0.5 * f)
 
 
+def face_seen_problem(det: F64, side: str, min_in_view: float, min_surface: float) -> str | None:
+    """Why image ``side`` cannot show the face at a pose whose per-image detail ``det`` is
+    (surface mean, stripe mean, share in view, ...): out of view or nothing lit there; None:
+    the model's own score decides."""
+    m_in, view = det[0], det[2]
+    if view < min_in_view:
+        return f"face out of the {side} image ({100 * view:.0f} % in view)"
+    if m_in < min_surface:
+        return f"nothing lit where the face should be in the {side} image (brightness {m_in:.2f})"
+    return None
+
+
+def contrast_problem(det: F64, side: str, min_contrast: float) -> str | None:
+    """Eq. 18's surface − stripe brightness below ``min_contrast`` in image ``side``."""
+    c = det[0] - det[1]
+    return f"no face in the {side} image (contrast {c:.2f} < {min_contrast})" if c < min_contrast else None
+
+
+def depth_shift_proposals(pose: F64, scales: F64, shifts: F64) -> F64:
+    """``pose`` (7) moved along its line of sight to each of ``scales`` times its depth, each
+    shifted by every (dx, dy) of ``shifts`` x ``shifts`` (m at the pose's depth, scaled with
+    it), with its orientation and upright (roll let go): (2 · len(scales) · len(shifts)², 7)."""
+    K, DX, DY, Q = np.meshgrid(scales, shifts, shifts, [0, 1], indexing="ij")
+    K, DX, DY, Q = K.ravel(), DX.ravel(), DY.ravel(), Q.ravel()
+    out = np.tile(pose, (K.size, 1))
+    out[:, :3] = pose[:3] * K[:, None]
+    out[:, 0] += DX * K
+    out[:, 1] += DY * K
+    out[Q == 1, 3:] = (1.0, 0.0, 0.0, 0.0)  # the same, upright (the roll let go)
+    return out
+
+
 @dataclass(frozen=True)
 class FaceBrightnessModel:
     """Surface/stripe brightness model of a face (settings only; per-frame data in the
@@ -342,17 +374,10 @@ class FaceBrightnessModel:
         det = self._run(ctx, np.asarray(pose, dtype=np.float64).reshape(1, 7), f)[0]
         problems = []
         for c, side in enumerate(SIDES):
-            m_in, m_out, view = det[c, 0], det[c, 1], det[c, 2]
-            if view < self.min_in_view:
-                problems.append(f"face out of the {side} image ({100 * view:.0f} % in view)")
-            elif m_in < self.min_surface:
-                problems.append(
-                    f"nothing lit where the face should be in the {side} image (brightness {m_in:.2f})"
-                )
-            elif m_in - m_out < self.min_contrast:
-                problems.append(
-                    f"no face in the {side} image (contrast {m_in - m_out:.2f} < {self.min_contrast})"
-                )
+            p = (face_seen_problem(det[c], side, self.min_in_view, self.min_surface)
+                 or contrast_problem(det[c], side, self.min_contrast))
+            if p:
+                problems.append(p)
         return Evidence(not problems, "; ".join(problems), det)
 
     def propose(self, ctx: FaceContext, pose: F64) -> F64:
@@ -367,14 +392,7 @@ class FaceBrightnessModel:
         h = self.shape.half_width
         k = np.array([0.55, 0.65, 0.75, 0.85, 0.93, 1.0, 1.07, 1.18, 1.3, 1.5, 1.8])
         g = np.array([-0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6]) * h
-        K, DX, DY, Q = np.meshgrid(k, g, g, [0, 1], indexing="ij")
-        K, DX, DY, Q = K.ravel(), DX.ravel(), DY.ravel(), Q.ravel()
-        out = np.tile(P, (K.size, 1))
-        out[:, :3] = P[:3] * K[:, None]
-        out[:, 0] += DX * K
-        out[:, 1] += DY * K
-        out[Q == 1, 3:] = (1.0, 0.0, 0.0, 0.0)  # the same, upright (the roll let go)
-        return out
+        return depth_shift_proposals(P, k, g)
 
     def refine(self, ctx: FaceContext, values: F64, to_poses: Callable[[F64], F64]) -> Refined | None:
         """No refinement: the brightness contrast has no sub-pixel edge objective here."""

@@ -3,6 +3,7 @@ same run as the loop on one thread; the two-stage capture gives the same bytes o
 
 from __future__ import annotations
 
+import sys
 import threading
 from pathlib import Path
 
@@ -26,11 +27,13 @@ def test_pipelined_run_equals_serial_run(tmp_path: Path, kind: str) -> None:
     base = {"name": "pipe", "target": {"trajectory": "lateral", "amplitude": 0.1, "omega": 2.0},
             "tracker": {"kind": kind}, "record": {"save_frames": True}}
     runs = {}
+    switch = sys.getswitchinterval()
     for pipe in (False, True):
         cfg = config_from_dict({**base, "run": {"duration": 0.7, "pipeline": pipe}})
         res = run_config(cfg, tmp_path / f"{pipe}.h5")
         assert res.stop_reason == "finished"
         runs[pipe] = _datasets(tmp_path / f"{pipe}.h5")
+        assert sys.getswitchinterval() == switch  # the loop's GIL setting is undone after a run
     serial, piped = runs[False], runs[True]
     assert serial.keys() == piped.keys()
     assert len(serial["frame/t"]) == 21  # every frame has its row, the last ones included

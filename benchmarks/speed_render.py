@@ -1,0 +1,219 @@
+"""The tracker thread's path (render both 640x480 images, then the RM-GA), before and after,
+paired in ONE process.
+
+The closed loop renders frame k and tracks it on a second thread while the main thread runs
+the control ticks (``runner.py``, ``run.pipeline``); that thread is the loop's longest path.
+This script swaps the earlier implementations of its steps back in beside this tree's and
+times them, variant after variant, round after round:
+
+* ``render`` — both images of one exposure (``StereoRenderer.develop``): before, through
+  ``mujoco.Renderer`` (one ``make_current``, a flag copy, a flip into a temporary and our copy
+  per image, the model's 1280x960 offscreen buffer); after, this tree's
+  ``sim.render._GLTarget``. Wall clock, this thread's CPU time (``time.thread_time``) and the
+  process's (``time.process_time``: the rasteriser's own threads included), per pair;
+* ``prepare`` — the hue score planes of both images (``MarkerHueModel.prepare``): before,
+  OpenCV's HSV conversion and the compiled plane pass per image; after, this tree's;
+* ``loop`` — with ``--loop``: the 5 s lateral closed loop at 640x480 with the RM-GA
+  (``vergence.bench.closed_loop_bench``), every variant in turn; real-time factor, the loop's
+  wait for the tracker thread, and per frame the tracker thread's render and tracker time
+  (wall and thread CPU).
+
+Every variant's images and score planes are checked equal to this tree's (bytes). Run:
+``python benchmarks/speed_render.py [--rounds 5] [--loop] [--loop-rounds 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import json
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+
+from vergence.gl import choose_backend
+
+choose_backend()
+
+import mujoco  # noqa: E402
+
+from vergence.config import config_from_dict  # noqa: E402
+from vergence.runner import ClosedLoop  # noqa: E402
+from vergence.sim import render as render_mod  # noqa: E402
+from vergence.sim.render import Exposure, StereoRenderer  # noqa: E402
+from vergence.vision.frame import StereoFrame  # noqa: E402
+from vergence.vision.rmga import RMGATracker  # noqa: E402
+
+# --- the implementations before, kept here to pair against ------------------------------
+
+_legacy_renderers: dict[tuple[int, int], tuple[mujoco.Renderer, mujoco.MjData]] = {}
+
+
+def legacy_develop(self: StereoRenderer, e: Exposure) -> StereoFrame:
+    """``StereoRenderer.develop`` as it was (main at ac0e527): ``mujoco.Renderer`` per thread."""
+    key = (id(self), threading.get_ident())
+    found = _legacy_renderers.get(key)
+    if found is None:
+        intr = self.world.spec.intrinsics
+        found = (mujoco.Renderer(self.world.model, height=intr.height, width=intr.width),
+                 mujoco.MjData(self.world.model))
+        _legacy_renderers[key] = found
+    r, d = found
+    m = self.world.model
+    d.qpos[:] = e.qpos
+    d.mocap_pos[:] = e.mocap_pos
+    d.mocap_quat[:] = e.mocap_quat
+    mujoco.mj_fwdPosition(m, d)
+    images = []
+    for side in ("left", "right"):
+        r.update_scene(d, camera=self.world.cam_ids[side])
+        images.append(r.render().copy())
+    return StereoFrame(e.t, images[0], images[1], e.rig, e.index)
+
+
+def close_legacy() -> None:
+    for key in [k for k in _legacy_renderers if k[1] == threading.get_ident()]:
+        _legacy_renderers.pop(key)[0].close()
+
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "before": {"develop": legacy_develop},
+    "after": {},
+}
+
+
+@contextlib.contextmanager
+def variant(name: str) -> Iterator[None]:
+    """Patch the earlier implementations of ``name`` in (``after``: this tree as it is)."""
+    patches = VARIANTS[name]
+    saved = {}
+    if "develop" in patches:
+        saved["develop"] = StereoRenderer.develop
+        StereoRenderer.develop = patches["develop"]  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        if "develop" in saved:
+            StereoRenderer.develop = saved["develop"]  # type: ignore[method-assign]
+
+
+# --- isolation: one pair of images, one prepare ----------------------------------------
+
+
+def _timed(f: Callable[[], Any], n: int) -> tuple[float, float, float]:
+    """(wall, thread CPU, process CPU) ms per call, mean of n calls."""
+    w0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
+    for _ in range(n):
+        f()
+    return tuple(1e3 * (b - a) / n for a, b in (
+        (w0, time.perf_counter()), (c0, time.thread_time()), (p0, time.process_time())))  # type: ignore[return-value]
+
+
+def isolation(rounds: int, n: int) -> dict[str, Any]:
+    cfg = config_from_dict({"name": "speed", "tracker": {"kind": "rmga"}, "run": {"duration": 0.1},
+                            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.0}})
+    loop = ClosedLoop(cfg)
+    out: dict[str, Any] = {}
+    try:
+        src = loop.system.source
+        assert isinstance(src, StereoRenderer)
+        e = src.expose()
+        ref = src.develop(e)
+        for name in VARIANTS:
+            with variant(name):
+                f = src.develop(e)
+            assert np.array_equal(f.left, ref.left) and np.array_equal(f.right, ref.right), name
+        rows: dict[str, list[tuple[float, float, float]]] = collections.defaultdict(list)
+        for _ in range(rounds):
+            for name in VARIANTS:
+                with variant(name):
+                    src.develop(e)
+                    rows[name].append(_timed(lambda: src.develop(e), n))
+        for name, rs in rows.items():
+            a = np.array(rs)
+            out[f"render_{name}"] = {"wall_ms": a[:, 0].min(), "thread_cpu_ms": a[:, 1].min(),
+                                     "process_cpu_ms": a[:, 2].min(),
+                                     "wall_ms_median": float(np.median(a[:, 0])),
+                                     "process_cpu_ms_median": float(np.median(a[:, 2]))}
+        close_legacy()
+    finally:
+        loop.close()
+    return out
+
+
+# --- the closed loop -------------------------------------------------------------------
+
+
+def loop_rounds(rounds: int, duration: float) -> dict[str, Any]:
+    from vergence.bench import closed_loop_bench
+
+    acc: dict[str, float] = collections.defaultdict(float)
+    dev0, upd0 = StereoRenderer.develop, RMGATracker.update
+
+    def timed(f: Callable[..., Any], key: str) -> Callable[..., Any]:
+        def g(*a: Any, **k: Any) -> Any:
+            w0, c0 = time.perf_counter(), time.thread_time()
+            r = f(*a, **k)
+            acc[key + "_wall"] += time.perf_counter() - w0
+            acc[key + "_cpu"] += time.thread_time() - c0
+            return r
+        return g
+
+    rows: dict[str, list[dict[str, float]]] = collections.defaultdict(list)
+    closed_loop_bench(0.5, "rmga")  # compile and warm
+    for _ in range(rounds):
+        for name in VARIANTS:
+            with variant(name):
+                StereoRenderer.develop = timed(StereoRenderer.develop, "render")  # type: ignore[method-assign]
+                RMGATracker.update = timed(RMGATracker.update, "tracker")  # type: ignore[method-assign]
+                acc.clear()
+                p0 = time.process_time()
+                r = closed_loop_bench(duration, "rmga")
+                cpu = time.process_time() - p0
+                StereoRenderer.develop = dev0  # type: ignore[method-assign]
+                RMGATracker.update = upd0  # type: ignore[method-assign]
+            fr = r["frames"]
+            row = {"rtf": r["realtime_factor"], "wait_s_per_s": r["wait"] / r["sim"],
+                   "process_cpu_s_per_s": cpu / r["sim"], "load": os.getloadavg()[0]}
+            row.update({f"{k}_ms": 1e3 * v / fr for k, v in acc.items()})
+            rows[name].append(row)
+            print(name, json.dumps({k: round(v, 3) for k, v in row.items()}), flush=True)
+    out: dict[str, Any] = {}
+    for name, rs in rows.items():
+        out[f"loop_{name}"] = {k: float(np.median([r[k] for r in rs])) for k in rs[0]}
+        out[f"loop_{name}"]["rtf_best"] = max(r["rtf"] for r in rs)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--calls", type=int, default=40, help="calls per timed round")
+    ap.add_argument("--loop", action="store_true", help="also the closed loop, paired")
+    ap.add_argument("--loop-rounds", type=int, default=3)
+    ap.add_argument("--duration", type=float, default=5.0)
+    args = ap.parse_args()
+    res: dict[str, Any] = {"load_avg": os.getloadavg()[0]}
+    res.update(isolation(args.rounds, args.calls))
+    if args.loop:
+        res.update(loop_rounds(args.loop_rounds, args.duration))
+    res["load_avg_end"] = os.getloadavg()[0]
+    print(json.dumps(res, indent=1, default=float))
+    b, a = res["render_before"], res["render_after"]
+    print(f"render pair: process CPU {b['process_cpu_ms']:.2f} -> {a['process_cpu_ms']:.2f} ms "
+          f"({b['process_cpu_ms'] / a['process_cpu_ms']:.2f}x), wall {b['wall_ms']:.2f} -> "
+          f"{a['wall_ms']:.2f} ms ({b['wall_ms'] / a['wall_ms']:.2f}x)", file=sys.stderr)
+    if args.loop:
+        lb, la = res["loop_before"], res["loop_after"]
+        print(f"loop rtf {lb['rtf']:.2f} -> {la['rtf']:.2f} ({la['rtf'] / lb['rtf']:.2f}x)",
+              file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -45,7 +45,6 @@ import mujoco  # noqa: E402
 
 from vergence.config import config_from_dict  # noqa: E402
 from vergence.runner import ClosedLoop  # noqa: E402
-from vergence.sim import render as render_mod  # noqa: E402
 from vergence.sim.render import Exposure, StereoRenderer  # noqa: E402
 from vergence.vision.frame import StereoFrame  # noqa: E402
 from vergence.vision.rmga import RMGATracker  # noqa: E402

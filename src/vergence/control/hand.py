@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vergence.control import kernels
 from vergence.spatial import inv_T, quat_error
 
 F64 = NDArray[np.float64]
@@ -58,9 +59,11 @@ def damped_pinv(J: F64, sigma_min: float, lambda_max: float, lam2: float | None 
     """``Jᵀ (J Jᵀ + λ² I)⁻¹`` with λ = 0 away from singularities (plain pseudo-inverse)."""
     if lam2 is None:
         lam2 = damping_for(J, sigma_min, lambda_max)
-    A = J @ J.T
-    A.flat[:: A.shape[0] + 1] += lam2  # the diagonal (np.diag_indices_from costs ~5 µs a tick)
-    return np.asarray(np.linalg.solve(A, J).T, dtype=np.float64)
+    if kernels.AVAILABLE and J.dtype == np.float64 and J.ndim == 2 and _contiguous(J):
+        X, info = kernels.damped_solve(J, float(lam2))  # the same floats, compiled
+        if info == 0:
+            return X.T  # type: ignore[no-any-return]
+    return _damped_pinv_numpy(J, lam2)
 
 
 class HandPBVS:
@@ -124,15 +127,47 @@ class HandPBVS:
         if not self.valid or self.T_W_Ed is None:
             return np.zeros(J.shape[1])
         g = self.gains
+        if self._ticks % 10 == 0:  # singular values change slowly: refresh λ every 10 ticks
+            self._lam2 = damping_for(J, g.sigma_min, g.lambda_max)
+        self._ticks += 1
+        qd_d: F64 | None = None
+        if kernels.AVAILABLE and _contiguous(J) and _kernel_ok(T_W_E, self.T_W_Ed, qd, self.v_d):
+            out, info = kernels.pbvs_command(T_W_E, self.T_W_Ed, J, qd, self.v_d, g.kp_pos,
+                                             g.kv_pos, g.kp_ori, g.kv_ori, self._lam2)
+            if info == 0:  # the same floats as _command_numpy (tests/test_tick.py)
+                qd_d = out
+        if qd_d is None:
+            qd_d = self._command_numpy(T_W_E, J, qd)
+        if g.k_ik > 0 and self.q_Ed is not None:
+            qd_d = qd_d + g.k_ik * (self.q_Ed - q)
+        return qd_d
+
+    def _command_numpy(self, T_W_E: F64, J: F64, qd: F64) -> F64:
+        """Seed 000 eq. 3-5 in NumPy (the reference the compiled :meth:`command` matches)."""
+        g = self.gains
         e_p, e_o = self.error(T_W_E)
         v_hand = J @ qd
         rd = g.kp_pos * e_p + g.kv_pos * (self.v_d[:3] - v_hand[:3])
         wd = g.kp_ori * e_o + g.kv_ori * (self.v_d[3:] - v_hand[3:])
-        if self._ticks % 10 == 0:  # singular values change slowly: refresh λ every 10 ticks
-            self._lam2 = damping_for(J, g.sigma_min, g.lambda_max)
-        self._ticks += 1
-        Jp = damped_pinv(J, g.sigma_min, g.lambda_max, self._lam2)
-        qd_d = Jp @ np.concatenate([rd, wd])
-        if g.k_ik > 0 and self.q_Ed is not None:
-            qd_d = qd_d + g.k_ik * (self.q_Ed - q)
-        return qd_d
+        Jp = _damped_pinv_numpy(J, self._lam2)
+        return np.asarray(Jp @ np.concatenate([rd, wd]), dtype=np.float64)
+
+
+def _kernel_ok(*arrays: F64) -> bool:
+    """All float64 and C-contiguous (what the compiled kernels are built for)."""
+    return all(a.dtype == np.float64 and a.flags.c_contiguous for a in arrays)
+
+
+def _contiguous(J: F64) -> bool:
+    """A float64 Jacobian in one block, C or Fortran order: the compiled products then call
+    BLAS with the same layout as NumPy's (a site Jacobian's columns picked out of MuJoCo's
+    buffer come in Fortran order; gemv sums in a different order for the two)."""
+    f = J.flags
+    return J.dtype == np.float64 and J.ndim == 2 and (f.c_contiguous or f.f_contiguous)
+
+
+def _damped_pinv_numpy(J: F64, lam2: float) -> F64:
+    """:func:`damped_pinv` in NumPy (the reference of the compiled one)."""
+    A = J @ J.T
+    A.flat[:: A.shape[0] + 1] += lam2  # the diagonal (np.diag_indices_from costs ~5 µs a tick)
+    return np.asarray(np.linalg.solve(A, J).T, dtype=np.float64)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vergence.control import kernels
 from vergence.robots.limits import JointLimits
 from vergence.robots.protocols import JointCommand
 
@@ -37,6 +38,12 @@ class SafetyLayer:
         self._q_hi = limits.q_max - margin
         self._q_lo = limits.q_min + margin
         self._last_q: F64 | None = None
+        # the compiled clamps (same floats as the NumPy code below) take these as they are
+        self._qd_max = np.ascontiguousarray(limits.qd_max, dtype=np.float64)
+        self._tau_max = np.ascontiguousarray(limits.tau_max, dtype=np.float64)
+        self._fast = (kernels.AVAILABLE and np.ndim(brake_gain) == 0
+                      and self._q_hi.shape == self._q_lo.shape == (n,)
+                      and self._qd_max.shape == self._tau_max.shape == (n,))
 
     def velocity(self, qd_cmd: F64, q: F64) -> F64:
         """Joint velocity command within speed limits, slowing to 0 at the position limits.
@@ -44,8 +51,20 @@ class SafetyLayer:
         Inside ``margin`` of a limit the allowed speed towards it is
         ``brake_gain · (distance left to limit − margin)``, so a joint never passes its limit.
         """
-        lim = self.limits
         cmd = np.asarray(qd_cmd, dtype=np.float64)
+        q = np.asarray(q, dtype=np.float64)
+        if self._fast and cmd.shape == q.shape == self._qd_max.shape:
+            # finite command and reading (the common case): one compiled call
+            out, changed = kernels.clamp_velocity_finite(
+                cmd, q, self._q_lo, self._q_hi, self._qd_max, float(self.brake_gain),
+                self.speed_clamps, self.position_clamps)
+            if changed >= 0:
+                self.total += int(changed)
+                return out  # type: ignore[no-any-return]
+        return self._velocity_numpy(cmd, q)
+
+    def _velocity_numpy(self, cmd: F64, q: F64) -> F64:
+        lim = self.limits
         if not np.isfinite(cmd).all():
             bad = ~np.isfinite(cmd)
             self.nonfinite += int(bad.sum())
@@ -95,6 +114,15 @@ class SafetyLayer:
 
     def torque(self, tau: F64) -> F64:
         """Torques within the actuator limits (non-finite entries become 0 and are counted)."""
+        t = np.asarray(tau, dtype=np.float64)
+        if self._fast and t.shape == self._tau_max.shape:
+            out, bad_n, hit_n = kernels.clamp_torque(t, self._tau_max, self.torque_clamps)
+            self.nonfinite += int(bad_n)
+            self.total += int(hit_n)
+            return out  # type: ignore[no-any-return]
+        return self._torque_numpy(t)
+
+    def _torque_numpy(self, tau: F64) -> F64:
         t = np.asarray(tau, dtype=np.float64).copy()
         bad = ~np.isfinite(t)
         if bad.any():

@@ -36,6 +36,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from vergence.control import kernels
 from vergence.robots.protocols import JointCommand, JointState
 
 F64 = NDArray[np.float64]
@@ -81,8 +82,22 @@ class VelocityPIServo:
         self.tau_max = tau_max
         # ∫ e dt such that K_SI ∫ = τ_gravity at start
         self.integral = np.asarray(tau_gravity, dtype=np.float64) / self.ksi
+        self._tau_max = (None if tau_max is None
+                         else np.ascontiguousarray(tau_max, dtype=np.float64))
+        self._fast = (kernels.AVAILABLE and self._tau_max is not None
+                      and self.ksp.shape == self.ksi.shape == self._tau_max.shape == (len(self.ksp),))
 
     def torque(self, command: JointCommand, state: JointState, plant: Plant | None = None) -> F64:
+        qd_cmd, qd = command.qd, state.qd
+        if (self._fast and qd_cmd.shape == qd.shape == self.integral.shape == self.ksp.shape
+                and qd_cmd.dtype == qd.dtype == np.float64):
+            # one compiled call, the same floats as the NumPy lines below
+            tau, self.integral = kernels.pi_servo(qd_cmd, qd, self.integral, self.ksp, self.ksi,
+                                                  float(self.dt), self._tau_max)
+            return tau  # type: ignore[no-any-return]
+        return self._torque_numpy(command, state)
+
+    def _torque_numpy(self, command: JointCommand, state: JointState) -> F64:
         e = command.qd - state.qd
         tau = self.ksp * e + self.ksi * (self.integral + e * self.dt)
         tau_max = self.tau_max

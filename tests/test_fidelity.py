@@ -77,6 +77,39 @@ def test_motion_blur_and_noise_leave_the_simulation_state_untouched():
         sy.close()
 
 
+def test_realistic_cameras_render_on_the_tracker_thread_and_give_the_same_run(tmp_path):
+    """Lens, motion blur and noise in the pipelined loop: the images are made on the tracker's
+    thread (two-stage capture) and the run file is the one-thread loop's, image for image."""
+    import h5py
+
+    from vergence.runner import run_config
+
+    base = {"target": {"trajectory": "lateral", "amplitude": 0.1, "omega": 2.0},
+            "tracker": {"kind": "rmga"}, "record": {"save_frames": True},
+            "camera": {"dist": [LENS_K1], "exposure_s": 1 / 60, "subframes": 2, "noise": True}}
+    sy = build_system(config_from_dict(base))
+    try:
+        assert hasattr(sy.source, "expose") and hasattr(sy.source, "develop")
+    finally:
+        sy.close()
+    runs = []
+    for pipe in (False, True):
+        cfg = config_from_dict({**base, "name": f"p{pipe}", "run": {"duration": 0.3, "pipeline": pipe}})
+        run_config(cfg, tmp_path / f"{pipe}.h5")
+        with h5py.File(tmp_path / f"{pipe}.h5") as f:
+            names: list[str] = []
+            f.visit(names.append)
+            runs.append({n: f[n][()] for n in names
+                         if isinstance(f[n], h5py.Dataset) and not n.endswith("track_s")})
+    assert runs[0].keys() == runs[1].keys() and len(runs[0]["frame/t"]) == 9
+    assert runs[0]["images/last_left"].shape == (480, 640, 3)  # an image through the lens
+    for k, a in runs[0].items():
+        b = runs[1][k]
+        same = (np.array_equal(a, b, equal_nan=True) if a.dtype.kind in "fiub"
+                else bool((a == b).all()))
+        assert same, f"{k} differs between the pipelined and the one-thread loop"
+
+
 def test_lens_study_plans_both_heads_every_omega_with_a_pinhole_tracker_and_a_control():
     full = plan(only="longitudinal_lens")
     assert {j.omega for j in full} == {1.256, 0.628, 0.314, 0.209}

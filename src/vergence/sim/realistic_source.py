@@ -28,10 +28,9 @@ commands and on the rig rather than on the images (:mod:`vergence.sim.open_loop_
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 from collections.abc import Callable
-from types import TracebackType
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -39,7 +38,6 @@ from numpy.typing import NDArray
 
 from vergence.config import CameraSection
 from vergence.errors import RenderError
-from vergence.gl import INSTALL_HINT
 from vergence.sim.optics import (
     CameraEffects,
     Defocus,
@@ -48,9 +46,10 @@ from vergence.sim.optics import (
     SensorNoise,
     covering_intrinsics,
 )
+from vergence.sim.render import Exposure, StereoRenderer
 from vergence.sim.scene import fovy_deg
 from vergence.sim.world import SimWorld
-from vergence.spatial import inv_T
+from vergence.spatial import R_to_quat, inv_T
 from vergence.vision.camera import CameraIntrinsics, StereoRig
 from vergence.vision.frame import StereoFrame
 
@@ -78,14 +77,28 @@ def rig_error(cam: CameraSection) -> RigCalibrationError:
     )
 
 
-class RealisticStereoSource:
+@dataclass(frozen=True)
+class RealisticExposure(Exposure):
+    """An :class:`~vergence.sim.render.Exposure` with what the camera effects need besides the
+    positions: the joint velocities (motion blur extrapolates the joints back along them) and
+    the target's depth in each camera (defocus)."""
+
+    qvel: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    depth: tuple[float, float] = (0.0, 0.0)
+
+
+class RealisticStereoSource(StereoRenderer):
     """Stereo frames of a :class:`SimWorld` through real cameras (see the module docstring).
 
     ``target_pose(t)``: the target's true pose ``W T_M`` at time ``t`` (the scene's
     trajectory), needed only with motion blur. ``seed``: the sensor noise's seed.
-    """
 
-    has_images = True
+    Captures in two stages like its base class: :meth:`expose` (the loop's thread) copies the
+    state, the tracker's rig and the target's depths at the frame's instant; :meth:`develop`
+    (any thread; the pipelined loop's tracker thread) renders the pinhole views from a
+    scratch state, sub-exposures included, and puts them through the camera effects. The
+    noise draws follow the frames' order, so a run is the same on one thread or two.
+    """
 
     def __init__(
         self,
@@ -94,7 +107,6 @@ class RealisticStereoSource:
         target_pose: Callable[[float], F64] | None = None,
         seed: int = 0,
     ) -> None:
-        self.world = world
         self.cam = cam
         pinhole = world.spec.intrinsics
         self.camera = true_intrinsics(pinhole, cam)
@@ -114,64 +126,52 @@ class RealisticStereoSource:
             raise RenderError("motion blur needs the target's trajectory (target_pose)")
         self.target_pose = target_pose
         self.rig_error = rig_error(cam)
-        m = world.model
         src = self.source_intr
-        m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), src.width)
-        m.vis.global_.offheight = max(int(m.vis.global_.offheight), src.height)
         self._fovy = fovy_deg(src)
         self._cams = [world.cam_ids[s] for s in ("left", "right")]
-        try:
-            self._r = mujoco.Renderer(m, height=src.height, width=src.width)
-        except Exception as exc:  # GL context creation failures come in many types
-            raise RenderError(
-                f"could not create a headless OpenGL context ({exc}); "
-                f"{INSTALL_HINT}. Run `vergence doctor` for details."
-            ) from exc
-        self._index = 0
+        super().__init__(world, size=(src.width, src.height))
 
     # --- rendering ---------------------------------------------------------------------
-    def _render_both(self) -> tuple[U8, U8]:
-        """Pinhole renders of both cameras at the source (covering) intrinsics."""
-        m, d = self.world.model, self.world.data
+    def _render_both(self, d: mujoco.MjData) -> NDArray[np.uint8]:
+        """(2, H, W, 3) pinhole renders of both cameras of ``d`` (kinematics up to date) at
+        the source (covering) intrinsics: the cameras' ``fovy`` is changed for the render
+        only (nothing but rendering reads it, and one thread renders at a time)."""
+        m = self.world.model
+        gt = self._context()
         old = m.cam_fovy[self._cams].copy()
         m.cam_fovy[self._cams] = self._fovy
         try:
-            out = []
-            for side in ("left", "right"):
-                self._r.update_scene(d, camera=self.world.cam_ids[side])
-                out.append(self._r.render().copy())
+            return gt.images(m, d)
         finally:
             m.cam_fovy[self._cams] = old
-        return out[0], out[1]
 
-    def _exposure(self) -> tuple[list[U8], list[U8]]:
-        """The sub-exposure renders (one render without motion blur)."""
+    def _sub_exposures(self, e: RealisticExposure) -> tuple[list[U8], list[U8]]:
+        """The sub-exposure renders of an exposure (one render without motion blur), on this
+        thread's scratch state."""
+        m = self.world.model
+        d = self._context().data
+        d.qpos[:] = e.qpos
+        d.mocap_pos[:] = e.mocap_pos
+        d.mocap_quat[:] = e.mocap_quat
         if self.blur is None:
-            left, right = self._render_both()
-            return [left], [right]
+            mujoco.mj_fwdPosition(m, d)
+            both = self._render_both(d)
+            return [both[0]], [both[1]]
         assert self.target_pose is not None
-        w = self.world
-        d = w.data
-        t = w.t
-        qpos, qvel = d.qpos.copy(), d.qvel.copy()
-        mpos, mquat = d.mocap_pos.copy(), d.mocap_quat.copy()
+        mocap = self.world.target_mocap
         lefts, rights = [], []
-        try:
-            for ts in self.blur.times(t):
-                dt = float(ts - t)  # <= 0
-                d.qpos[:] = qpos
-                mujoco.mj_integratePos(w.model, d.qpos, qvel, dt)
-                w.set_target(self.target_pose(float(ts)))
-                mujoco.mj_kinematics(w.model, d)
-                mujoco.mj_camlight(w.model, d)
-                a, b = self._render_both()
-                lefts.append(a)
-                rights.append(b)
-        finally:
-            d.qpos[:] = qpos
-            d.mocap_pos[:] = mpos
-            d.mocap_quat[:] = mquat
-            w.forward()
+        for ts in self.blur.times(e.t):
+            dt = float(ts - e.t)  # <= 0
+            d.qpos[:] = e.qpos
+            mujoco.mj_integratePos(m, d.qpos, e.qvel, dt)
+            T = self.target_pose(float(ts))
+            d.mocap_pos[mocap] = T[:3, 3]
+            d.mocap_quat[mocap] = R_to_quat(T[:3, :3])
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_camlight(m, d)
+            both = self._render_both(d)
+            lefts.append(both[0])
+            rights.append(both[1])
         return lefts, rights
 
     def _target_depth(self, side: str) -> float:
@@ -179,38 +179,29 @@ class RealisticStereoSource:
         return float(T_cm[2, 3])
 
     # --- StereoSource ---------------------------------------------------------------------
-    def capture(self) -> StereoFrame:
-        """Both images through the camera effects and the tracker's rig, at the world's
-        current instant."""
-        self.world.forward()
-        true_rig = self.world.stereo_rig()
-        lefts, rights = self._exposure()
-        depth = {s: self._target_depth(s) for s in ("left", "right")}
-        left = self.effects["left"].process(lefts, depth["left"])
-        right = self.effects["right"].process(rights, depth["right"])
-        rig = self.tracker_rig(true_rig)
-        f = StereoFrame(self.world.t, left, right, rig, self._index)
+    def expose(self) -> RealisticExposure:
+        """Stage 1, on the simulation's thread: the state at the world's current instant,
+        the rig the tracker is told and the target's depth in each camera."""
+        w = self.world
+        w.forward()
+        d = w.data
+        e = RealisticExposure(
+            w.t, self._index, self.tracker_rig(w.stereo_rig()), d.qpos.copy(),
+            d.mocap_pos.copy(), d.mocap_quat.copy(), qvel=d.qvel.copy(),
+            depth=(self._target_depth("left"), self._target_depth("right")))
         self._index += 1
-        return f
+        return e
+
+    def develop(self, e: Exposure) -> StereoFrame:
+        """Stage 2, on any thread: both images of an exposure through the camera effects."""
+        if not isinstance(e, RealisticExposure):
+            raise TypeError("RealisticStereoSource.develop needs the exposure of its own expose()")
+        lefts, rights = self._sub_exposures(e)
+        left = self.effects["left"].process(lefts, e.depth[0])
+        right = self.effects["right"].process(rights, e.depth[1])
+        return StereoFrame(e.t, left, right, e.rig, e.index)
 
     def tracker_rig(self, true_rig: StereoRig) -> StereoRig:
         """The rig the tracker is told, from the true (pinhole-model) rig at exposure."""
         lens_rig = dataclasses.replace(true_rig, left=self.camera, right=self.camera)
         return self.rig_error.tracker_rig(lens_rig)
-
-    def close(self) -> None:
-        if getattr(self, "_r", None) is not None:
-            self._r.close()
-            self._r = None  # type: ignore[assignment]
-
-    def __enter__(self) -> RealisticStereoSource:
-        return self
-
-    def __exit__(
-        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # best effort; explicit close() is the rule
-        with contextlib.suppress(Exception):
-            self.close()

@@ -130,8 +130,13 @@ class StereoRenderer:
 
     has_images = True
 
-    def __init__(self, world: SimWorld) -> None:
+    def __init__(self, world: SimWorld, size: tuple[int, int] | None = None) -> None:
+        """``size``: (width, height) of the rendered images (default: the scene's cameras'
+        intrinsics; :class:`~vergence.sim.realistic_source.RealisticStereoSource` renders a
+        larger pinhole image that its lens model then warps to the cameras' size)."""
         self.world = world
+        intr = world.spec.intrinsics
+        self.size = size if size is not None else (intr.width, intr.height)
         self._lock = threading.Lock()
         self._per_thread: dict[int, _GLTarget] = {}
         self._context()  # fail here, not at the first frame, where there is no GL
@@ -143,9 +148,7 @@ class StereoRenderer:
         key = threading.get_ident()
         found = self._per_thread.get(key)
         if found is None:
-            intr = self.world.spec.intrinsics
-            found = _GLTarget(self.world.model, self.world.cam_ids, intr.width, intr.height,
-                              self._lock)
+            found = _GLTarget(self.world.model, self.world.cam_ids, *self.size, self._lock)
             with self._lock:
                 self._per_thread[key] = found
         return found

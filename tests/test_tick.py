@@ -152,3 +152,39 @@ def test_loop_without_kernels_writes_the_same_run_file(tmp_path: object) -> None
         assert _same(on.tick[k], off_.tick[k]), k
     for k in ("est", "est_ref", "true", "fitness", "valid"):
         assert _same(on.frame[k], off_.frame[k]), k
+
+
+@needs_kernels
+@pytest.mark.parametrize("lens", [False, True])
+def test_recorder_truth_is_numpys(lens: bool) -> None:
+    """Gaze points, target in each camera, in-view flag and the 7-vector poses of a
+    recorded tick: compiled = NumPy, on random rigs around a target (some of them looking
+    away from it, some with the target beyond the image edge)."""
+    from vergence.recorder import _cam_params, pose7, truth_geometry
+    from vergence.spatial import look_at
+    from vergence.vision.camera import CameraIntrinsics
+
+    rng = np.random.default_rng(4)
+    intr = CameraIntrinsics.from_fov(640, 480, 46.0)
+    if lens:
+        intr = CameraIntrinsics(640, 480, intr.fx, intr.fy, intr.cx, intr.cy,
+                                (-0.2, 0.05, 0.001, -0.002, 0.01))
+    cam = _cam_params(intr)
+    points = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.05, 0.0]])
+    seen = 0
+    for k in range(300):
+        T_M = make_T(_rot(rng), rng.normal(size=3) * 0.2 + [0.0, 0.0, 1.0])
+        aim = T_M[:3, 3] + rng.normal(size=3) * (0.05 if k % 3 else 0.6)
+        T_r = look_at(rng.normal(size=3) * 0.1 + [0.06, 0, 0], aim)
+        T_l = look_at(rng.normal(size=3) * 0.1 - [0.06, 0, 0], aim if k % 7 else -aim)
+        T_ref = make_T(_rot(rng), rng.normal(size=3))
+        ref = truth_geometry(T_M, points, T_ref, T_r, T_l, intr, intr)
+        v = np.empty(13)
+        kernels.record_truth(T_M, points, T_ref[:3, 2], T_r, T_l, cam, cam, v)
+        for a, b in zip(ref[:4], (v[0:3], v[3:6], v[6:9], v[9:12]), strict=True):
+            assert _same(a, b)
+        assert float(ref[4]) == v[12]
+        seen += int(ref[4])
+        p = np.empty(7)
+        assert kernels.pose7_into(T_M, p) and _same(p, pose7(T_M))
+    assert 20 < seen < 280  # both outcomes of the in-view test were exercised

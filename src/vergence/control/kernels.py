@@ -259,3 +259,139 @@ def clamp_torque(tau, tau_max, torque_clamps):  # type: ignore[no-untyped-def]
             t = t if t < m else m
         out[i] = t
     return out, bad, hit
+
+
+# --- the recorder's per-tick truth (vergence.recorder.Recorder.tick) --------------------------
+
+@njit(cache=True, nogil=True)
+def _quat(R):  # type: ignore[no-untyped-def]
+    """:func:`vergence.spatial.R_to_quat` of a 3x3 (Shepperd's method, canonical w ≥ 0);
+    (quaternion, its norm before normalising)."""
+    m00, m01, m02 = R[0, 0], R[0, 1], R[0, 2]
+    m10, m11, m12 = R[1, 0], R[1, 1], R[1, 2]
+    m20, m21, m22 = R[2, 0], R[2, 1], R[2, 2]
+    q = np.empty(4)
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q[0] = 0.25 * s
+        q[1] = (m21 - m12) / s
+        q[2] = (m02 - m20) / s
+        q[3] = (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q[0] = (m21 - m12) / s
+        q[1] = 0.25 * s
+        q[2] = (m01 + m10) / s
+        q[3] = (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q[0] = (m02 - m20) / s
+        q[1] = (m01 + m10) / s
+        q[2] = 0.25 * s
+        q[3] = (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q[0] = (m10 - m01) / s
+        q[1] = (m02 + m20) / s
+        q[2] = (m12 + m21) / s
+        q[3] = 0.25 * s
+    n = math.sqrt(np.dot(q, q))
+    out = np.empty(4)
+    neg = q[0] / n < 0
+    for i in range(4):
+        v = q[i] / n
+        out[i] = -v if neg else v
+    return out, n
+
+
+@njit(cache=True, nogil=True)
+def pose7_into(T, out):  # type: ignore[no-untyped-def]
+    """:func:`vergence.recorder.pose7` of a 4x4 into ``out`` (7,); False if its rotation has
+    no valid quaternion (the caller's NumPy code raises then)."""
+    R = T[:3, :3].copy()
+    q, n = _quat(R)
+    if not (math.isfinite(n) and n >= 1e-12):
+        return False
+    for i in range(3):
+        out[i] = T[i, 3]
+    for i in range(4):
+        out[3 + i] = q[i]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _to_cam(T_wc, P):  # type: ignore[no-untyped-def]
+    """:func:`vergence.spatial.transform_points` (``inv_T(T_wc)``, P) and ``inv_T``'s
+    translation, in NumPy's memory layouts: (points in the camera, R_cw, t_cw)."""
+    R = T_wc[:3, :3].copy()
+    p = T_wc[:3, 3].copy()
+    t_cw = R.T @ p  # inv_T's −Rᵀ p (Rᵀ in Fortran order as in NumPy; the sign is exact)
+    for j in range(3):
+        t_cw[j] = -t_cw[j]
+    R_cw = R.T.copy()  # inv_T's out[:3, :3], C order inside a 4x4
+    pts = P @ R_cw.T
+    for i in range(pts.shape[0]):
+        for j in range(3):
+            pts[i, j] += t_cw[j]
+    return pts, R_cw, t_cw
+
+
+@njit(cache=True, nogil=True)
+def _in_image(P, cam):  # type: ignore[no-untyped-def]
+    """:meth:`CameraIntrinsics.project` then ``in_image(uv).all()``; ``cam``: fx, fy, cx, cy,
+    width, height, k1, k2, p1, p2, k3, has_lens."""
+    fx, fy, cx, cy, w, h = cam[0], cam[1], cam[2], cam[3], cam[4], cam[5]
+    k1, k2, p1, p2, k3 = cam[6], cam[7], cam[8], cam[9], cam[10]
+    for i in range(P.shape[0]):
+        z = P[i, 2]
+        if z <= 1e-3:  # behind the camera: NaN, not in the image
+            return False
+        x = P[i, 0] / z
+        y = P[i, 1] / z
+        if cam[11] != 0.0:
+            r2 = x * x + y * y
+            radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+            xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+            yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+            x, y = xd, yd
+        u = fx * x + cx
+        v = fy * y + cy
+        if not (math.isfinite(u) and math.isfinite(v)):
+            return False
+        if not (u >= -0.5 and u <= w - 0.5 and v >= -0.5 and v <= h - 0.5):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def record_truth(T_M, points, normal, T_wc_r, T_wc_l, cam_r, cam_l, out):  # type: ignore[no-untyped-def]
+    """The recorder's truth per tick (:meth:`vergence.recorder.Recorder.tick`): into ``out``
+    (13,) the gaze points right, left (seed 002 eq. 50-52: each optical axis meets the plane
+    through the target normal to ``normal``), the target origin in the right and left camera
+    frames, and whether every model point is inside both images (1.0 / 0.0)."""
+    Rm = T_M[:3, :3].copy()
+    pm = T_M[:3, 3].copy()
+    pts_w = points @ Rm.T
+    for i in range(pts_w.shape[0]):
+        for j in range(3):
+            pts_w[i, j] += pm[j]
+    nrm = normal.copy()
+    seen = True
+    for k in range(2):
+        T_wc = T_wc_r if k == 0 else T_wc_l
+        cam = cam_r if k == 0 else cam_l
+        c = T_wc[:3, 3].copy()
+        d = T_wc[:3, 2].copy()
+        denom = np.dot(d, nrm)
+        s = np.nan
+        if abs(denom) > 1e-9:
+            s = np.dot(pm - c, nrm) / denom
+        pts_c, R_cw, t_cw = _to_cam(T_wc, pts_w)
+        in_cam = R_cw @ pm
+        for j in range(3):
+            out[3 * k + j] = c[j] + s * d[j]
+            out[6 + 3 * k + j] = in_cam[j] + t_cw[j]
+        if seen:
+            seen = _in_image(pts_c, cam)
+    out[12] = 1.0 if seen else 0.0

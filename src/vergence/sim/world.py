@@ -55,7 +55,7 @@ class SimWorld:
         self._jac = np.zeros((6, m.nv))
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._M = np.zeros((m.nv, m.nv))
-        self._target_R: tuple[F64, F64] | None = None
+        self._target_R: tuple[bytes, F64] | None = None
         mujoco.mj_forward(m, self.data)
 
     # --- state -------------------------------------------------------------------------
@@ -147,9 +147,10 @@ class SimWorld:
     def set_target(self, T_world_target: F64) -> None:
         self.data.mocap_pos[self.target_mocap] = T_world_target[:3, 3]
         R = T_world_target[:3, :3]
+        key = R.tobytes()  # the same bytes: the same rotation (cheaper than np.array_equal)
         last = self._target_R
-        if last is None or not np.array_equal(R, last[0]):  # most motions only translate
-            last = self._target_R = (R.copy(), R_to_quat(R))
+        if last is None or key != last[0]:  # most motions only translate
+            last = self._target_R = (key, R_to_quat(R))
         self.data.mocap_quat[self.target_mocap] = last[1]
 
     def target_pose(self) -> F64:

@@ -16,8 +16,9 @@ Figures:
   (the command's clamps), ``send`` (joint servo + torque clamps), ``recorder`` (one recorded
   tick; the loop records one in ``record.every`` = 5), ``step`` (``mj_step2`` + ``mj_step1``),
   and ``tick_us``: their sum with the recorder at its 1-in-5 share;
-* ``loop_cpu_us_per_tick`` — the whole closed loop (oracle, no rendering, recording on),
-  the loop thread's CPU per control tick, over 3 s simulated;
+* ``loop_cpu_us_per_tick`` — the whole closed loop (oracle, ``run.render = false``,
+  recording on), the loop thread's CPU per control tick, over 3 s simulated (the ticks and
+  the 30 Hz frame steps: rig, oracle, controller update, frame rows);
 * with ``--rtf`` (slow: 2 closed loops of ``--duration`` s per round): ``rtf_rmga`` — the
   real-time factor of the pipelined RM-GA loop at 640x480 (``vergence bench``'s loop), and
   ``rmga_main_cpu_s`` — its loop thread's CPU per simulated second.
@@ -97,7 +98,8 @@ res["tick_us"] = sum(res[f"{k}_us"] for k in acc if k != "recorder") + res["reco
 loop.close()
 
 # --- the whole loop, oracle, no rendering --------------------------------------------------
-cfg = config_from_dict({"name": "o", "run": {"duration": 3.0}, "target": lateral})
+cfg = config_from_dict({"name": "o", "run": {"duration": 3.0, "render": False},
+                        "target": lateral})
 loop = ClosedLoop(cfg)
 t0 = clock()
 r = loop.run(Path(tmp) / "o.h5")

@@ -20,9 +20,9 @@ for, which stays in place as the reference (and the fallback where a kernel cann
 one linked to MKL) or ``VERGENCE_NO_TICK_KERNELS`` is set; the callers then run their NumPy
 code. Joint arrays are float64, C-contiguous 1-D unless said.
 
-The kernels keep the GIL (no ``nogil``): each runs for a few µs on the loop's thread, and
-releasing the GIL that often would hand it to the tracker's thread mid-tick and make the
-tick wait for it back.
+The kernels release the GIL (``nogil``) while they run: the tracker's thread may take it
+then. Holding it instead measured no better (``benchmarks/speed_tick.py --rtf``, 4 paired
+rounds: the RM-GA loop's real-time factor 2.67x median holding it, 2.86x releasing it).
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ _i = types.intp
 _dgesv = types.ExternalFunction(_GESV, types.void(_i, _i, _i, _i, _i, _i, _i, _i))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def solve_like_numpy(A, B):  # type: ignore[no-untyped-def]
     """``np.linalg.solve(A, B)`` for an (n, n) ``A`` and (n, m) ``B`` (C-contiguous): the
     same ``dgesv`` call on the same column-major copies. Returns (X, info); info > 0: A is
@@ -114,7 +114,7 @@ def solve_like_numpy(A, B):  # type: ignore[no-untyped-def]
     return X, ints[4]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def damped_solve(J, lam2):  # type: ignore[no-untyped-def]
     """``(J Jᵀ + λ² I)⁻¹ J`` (n, m) as :func:`vergence.control.hand.damped_pinv` computes it
     before its transpose; (X, info). info −2: J or λ² not finite (not solved: the caller
@@ -130,7 +130,7 @@ def damped_solve(J, lam2):  # type: ignore[no-untyped-def]
     return solve_like_numpy(A, J)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _quat_error(Rc, Rd):  # type: ignore[no-untyped-def]
     """:func:`vergence.spatial.quat_error`: vector part of the quaternion of ``Rcᵀ Rd``
     (Shepperd's method, then :func:`~vergence.spatial.quat_canonical`)."""
@@ -173,7 +173,7 @@ def _quat_error(Rc, Rd):  # type: ignore[no-untyped-def]
     return out, n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pbvs_command(T_W_E, T_W_Ed, J, qd, v_d, kp_pos, kv_pos, kp_ori, kv_ori, lam2):  # type: ignore[no-untyped-def]
     """:meth:`vergence.control.hand.HandPBVS.command` without the optional IK term:
     ``q̇_d = J⁺ [K_Pp e_p + K_Vp (ṙ_d − J_p q̇); K_Po W R_E Δε + K_Vo (ω_d − J_o q̇)]``
@@ -194,7 +194,7 @@ def pbvs_command(T_W_E, T_W_Ed, J, qd, v_d, kp_pos, kv_pos, kp_ori, kv_ori, lam2
     return X.T @ v, info
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def clamp_velocity_finite(cmd, q, q_lo, q_hi, qd_max, brake_gain, speed_clamps, position_clamps):  # type: ignore[no-untyped-def]
     """:meth:`vergence.control.safety.SafetyLayer.velocity` for finite ``cmd`` and ``q``:
     returns (the clamped command, number of entries changed), the per-joint counters
@@ -226,7 +226,7 @@ def clamp_velocity_finite(cmd, q, q_lo, q_hi, qd_max, brake_gain, speed_clamps, 
     return out, changed
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pi_servo(qd_cmd, qd, integral, ksp, ksi, dt, tau_max):  # type: ignore[no-untyped-def]
     """:meth:`vergence.control.servo.VelocityPIServo.torque` with anti-windup:
     ``τ = K_SP e + K_SI (∫ e dt + e dt)``, integrating where |τ| < τ_max (seed 000 eq. 6).
@@ -242,7 +242,7 @@ def pi_servo(qd_cmd, qd, integral, ksp, ksi, dt, tau_max):  # type: ignore[no-un
     return tau, new
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def clamp_torque(tau, tau_max, torque_clamps):  # type: ignore[no-untyped-def]
     """:meth:`vergence.control.safety.SafetyLayer.torque`: non-finite entries to 0, the rest
     within ±τ_max; returns (τ, non-finite count, clamped count); counters in place."""
@@ -267,7 +267,7 @@ def clamp_torque(tau, tau_max, torque_clamps):  # type: ignore[no-untyped-def]
 
 # --- the recorder's per-tick truth (vergence.recorder.Recorder.tick) --------------------------
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _quat(R):  # type: ignore[no-untyped-def]
     """:func:`vergence.spatial.R_to_quat` of a 3x3 (Shepperd's method, canonical w ≥ 0);
     (quaternion, its norm before normalising)."""
@@ -309,7 +309,7 @@ def _quat(R):  # type: ignore[no-untyped-def]
     return out, n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pose7_into(T, out):  # type: ignore[no-untyped-def]
     """:func:`vergence.recorder.pose7` of a 4x4 into ``out`` (7,); False if its rotation has
     no valid quaternion (the caller's NumPy code raises then)."""
@@ -324,7 +324,7 @@ def pose7_into(T, out):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _to_cam(T_wc, P):  # type: ignore[no-untyped-def]
     """:func:`vergence.spatial.transform_points` (``inv_T(T_wc)``, P) and ``inv_T``'s
     translation, in NumPy's memory layouts: (points in the camera, R_cw, t_cw)."""
@@ -341,7 +341,7 @@ def _to_cam(T_wc, P):  # type: ignore[no-untyped-def]
     return pts, R_cw, t_cw
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _in_image(P, cam):  # type: ignore[no-untyped-def]
     """:meth:`CameraIntrinsics.project` then ``in_image(uv).all()``; ``cam``: fx, fy, cx, cy,
     width, height, k1, k2, p1, p2, k3, has_lens."""
@@ -368,7 +368,7 @@ def _in_image(P, cam):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def record_truth(T_M, points, normal, T_wc_r, T_wc_l, cam_r, cam_l, out):  # type: ignore[no-untyped-def]
     """The recorder's truth per tick (:meth:`vergence.recorder.Recorder.tick`): into ``out``
     (13,) the gaze points right, left (seed 002 eq. 50-52: each optical axis meets the plane

@@ -18,6 +18,8 @@ from vergence.vision.camera import StereoRig
 
 F64 = NDArray[np.float64]
 
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
 #: MuJoCo camera frame (x right, y up, looking along -z) to OpenCV (x right, y down, z forward).
 MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
 
@@ -69,7 +71,8 @@ class SimWorld:
 
     def state(self) -> JointState:
         d = self.data
-        return JointState(float(d.time), d.qpos[self.qadr].copy(), d.qvel[self.dadr].copy())
+        # indexing with the address arrays already copies (no second .copy())
+        return JointState(float(d.time), d.qpos[self.qadr], d.qvel[self.dadr])
 
     def set_q(self, q: F64, qd: F64 | None = None) -> None:
         self.data.qpos[self.qadr] = q
@@ -95,7 +98,11 @@ class SimWorld:
         """``W T_site`` of a site (id or name), from ``data`` (default: this world's)."""
         sid = site if isinstance(site, int) else self.model.site(site).id
         d = self.data if data is None else data
-        return make_T(d.site_xmat[sid].reshape(3, 3), d.site_xpos[sid])
+        T = np.empty((4, 4))  # = make_T(xmat, xpos), without its checks (a few µs a tick)
+        T[:3, :3] = d.site_xmat[sid].reshape(3, 3)
+        T[:3, 3] = d.site_xpos[sid]
+        T[3] = _LAST_ROW
+        return T
 
     def site_jacobian(self, site: int | str, cols: NDArray[np.int_] | None = None) -> F64:
         """(6, n) geometric Jacobian of a site (linear; angular, world frame) over the dofs

@@ -11,7 +11,8 @@ the cascade finds the face, the share where the GA tracker also finds it (valid)
 centre within 10 % of the cascade's face width of the cascade's centre. Size: the GA's face
 width over the cascade's. Camera: a pinhole of ``--hfov`` (40° by default: a phone held at
 arm's length then puts the face at 0.6 m); the GA's depth window (``--depth``) is its scale
-prior. Run: ``python benchmarks/face_recorded.py [--model layout|seed] [--seed N]``.
+prior. Run: ``python benchmarks/face_recorded.py [--model layout|seed|learned] [--seed N]
+[--no-scan]``; every GA seed and the held-out inputs: ``benchmarks/face_heldout.py``.
 """
 
 from __future__ import annotations
@@ -108,6 +109,8 @@ def main() -> None:
                     help="a whole-window search every N frames (default none; learned: 5)")
     ap.add_argument("--margin", type=float, default=None,
                     help="how much fitter the whole-window search must be")
+    ap.add_argument("--no-scan", action="store_true",
+                    help="learned: the earlier random search instead of the deterministic scan")
     ap.add_argument("--aspect", type=float, default=None, help="learned layout: width/height of its cells")
     ap.add_argument("--csv", default="", help="write the GA's rows here")
     ap.add_argument("--figure", default="", help="write frames 0, 20, .., 100 with both boxes here (PNG)")
@@ -131,7 +134,8 @@ def main() -> None:
     rows = track_face_frames(video, hfov_deg=a.hfov, generations=a.generations, seed=a.seed, model=model,
                              depth=tuple(a.depth), turn=tuple(a.turn), starts=starts,
                              research_every=research, research_margin=a.margin,
-                             unknown=tuple(a.unknown.split(",")) if a.unknown else None, **kw)
+                             unknown=tuple(a.unknown.split(",")) if a.unknown else None,
+                             **({"scan": not a.no_scan} if learned else {}), **kw)
     wall = time.perf_counter() - t0
     det, haar_ms = haar(video, 20)
     ga_ms = float(np.median([r["ms"] for r in rows]))
@@ -140,7 +144,8 @@ def main() -> None:
     print(f"video: carphone (recorded, {len(video)} frames {w}x{h}), model {a.model}, GA seed {a.seed}, "
           f"hfov {a.hfov}°, depth window {a.depth[0]}-{a.depth[1]} m, "
           f"first-frame starts {starts or 'default'}, "
-          f"whole-window search every {research or 'no'} frames")
+          f"whole-window search every {research or 'default (learned: 5)'} frames"
+          + (f", {'random search (no scan)' if a.no_scan else 'deterministic scan'}" if learned else ""))
     print(f"GA face tracker: found {c['ga_found']:.0f}/{len(video)} frames, {ga_ms:.1f} ms/frame (median; "
           f"{1e3 * wall / len(video):.1f} ms/frame with the first frame's search)")
     print(f"Haar cascade:    found {c['det_found']:.0f}/{len(video)} frames, {haar_ms:.1f} ms/frame")

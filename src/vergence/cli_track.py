@@ -104,13 +104,18 @@ def track(
     depth: Annotated[str, typer.Option(
         help="--model face: near,far distance of the face from the camera, m (the search "
              "window's depth and, for learned, its scale prior)")] = "0.4,1.6",
+    face_scan: Annotated[bool, typer.Option(
+        help="--face-model learned: first lock, periodic look and re-search by the "
+             "deterministic whole-image scan, the GA tracking locally (--no-face-scan: the "
+             "earlier random search; docs/patient.md)")] = True,
 ) -> None:
     """Track the marker through a recorded stereo sequence with a rig file, or a face through
     a monocular video (``--model face``)."""
     from vergence.vision.offline import track_sequence, write_rows
 
     if model == "face":
-        _track_face(left, right, out, hfov, fps, population, generations, seed, face_model, depth)
+        _track_face(left, right, out, hfov, fps, population, generations, seed, face_model, depth,
+                    face_scan)
         return
     if model != "marker":
         fail(console, ConfigError(f"--model must be marker or face, got {model!r}"))
@@ -183,7 +188,7 @@ def track(
 
 def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float | None,
                 population: int, generations: int, seed: int, face_model: str = "seed",
-                depth: str = "0.4,1.6") -> None:
+                depth: str = "0.4,1.6", face_scan: bool = True) -> None:
     """``vergence track VIDEO --model face``: :mod:`vergence.vision.face.video`."""
     from vergence.vision.face.video import track_face_frames
     from vergence.vision.offline import _Source, write_rows
@@ -211,7 +216,8 @@ def _track_face(left: str, right: str | None, out: Path, hfov: float, fps: float
 
             rows = track_face_frames(frames(), hfov, fps or 30.0, population=population,
                                      generations=generations, seed=seed, model=face_model,
-                                     depth=(near, far))
+                                     depth=(near, far),
+                                     scan=face_scan if face_model == "learned" else None)
         path = write_rows(rows, out)
     except (VergenceError, OSError) as exc:
         fail(console, exc)

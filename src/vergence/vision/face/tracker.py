@@ -13,6 +13,7 @@ every frame. ``min_refine_fitness`` (what counts as
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Any
 
@@ -22,8 +23,11 @@ from numpy.typing import NDArray
 from vergence.config import RunConfig
 from vergence.errors import ConfigError
 from vergence.vision.face.model import FaceBrightnessModel, FaceShape
+from vergence.vision.face.scan import ScanSettings
+from vergence.vision.frame import StereoFrame
 from vergence.vision.ga.genome import DOF_NAMES
 from vergence.vision.rmga import RMGAConfig, RMGATracker
+from vergence.vision.tracker import PoseEstimate
 
 F64 = NDArray[np.float64]
 FACE_UNKNOWN: tuple[str, ...] = ("x", "y", "z", "e2")
@@ -94,6 +98,11 @@ class FaceTracker(RMGATracker):
         self._global: FaceTracker | None = None
         self.researched = 0
         """Times the global search replaced the tracked pose."""
+        self.scans = 0
+        """Scans run (``scan``)."""
+        self._wins = 0
+        self.last_scan: list[tuple[float, F64]] = []
+        """The last scan's polished peaks (fitness, pose), fittest first."""
 
     def _research(self, ctx: Any) -> int:
         """The whole-window search on this frame (its own GA, its own seed stream); injects
@@ -116,8 +125,113 @@ class FaceTracker(RMGATracker):
             self.researched += 1
         return n
 
+    scan: ScanSettings | None = None
+    """With settings (the video tracker's default for the learned layout): the first lock,
+    the look over the whole image every ``research_every`` frames and the search on each
+    frame after an invalid one are the deterministic scan of :mod:`vergence.vision.face.scan`
+    (same frame, same result, whatever the seed) instead of random populations; the scan's
+    fittest pose takes over from the tracked one when fitter by ``research_margin`` (on the
+    first lock, always). Set ``scan_depth`` (m) and a small tracking window with it: the GA
+    then follows the face locally and the scan alone decides between distant peaks."""
+    scan_depth: tuple[float, float] = (0.3, 1.0)
+    """Depths (m) the scan looks at (its face widths)."""
+
+    def update(self, frame: StereoFrame) -> PoseEstimate:
+        self._cam = frame.rig.left
+        return super().update(frame)
+
+    def _roll_max(self) -> float:
+        """The roll half-range (rad) of the configured window (0 when roll is not searched)."""
+        g = self.window.base
+        if "e3" not in g.unknown:
+            return 0.0
+        lo, hi = g.ranges[g.unknown.index("e3")]
+        return 2.0 * math.asin(min(1.0, max(abs(lo), abs(hi))))
+
+    confirm: int = 3
+    """Scans in a row a challenger in the tracked face's place (its centre within half the
+    tracked face's width of it: the same head at another size, or a part of it) must win
+    before it takes over a valid track. A face does not double or halve its size between
+    frames; the head around a face and the lower half of a face are peaks of nearly the
+    face's fitness (``vision.face.scan``), so one scan's preference for them is noise, a
+    persistent one is not. A challenger elsewhere, or any while the face is lost, takes
+    over at once."""
+
+    def _concentric(self, pose: F64) -> bool:
+        """Whether ``pose`` is centred within half the tracked face's width of it."""
+        if self._last_valid is None or self._streak:
+            return False
+        a, b = self._last_valid, pose
+        ua, va = a[0] / a[2], a[1] / a[2]  # directions from the camera (rig reference)
+        ub, vb = b[0] / b[2], b[1] / b[2]
+        half_w = 0.5 * float(getattr(self.model, "width_m", 0.0)) / a[2]
+        return bool(math.hypot(ua - ub, va - vb) < half_w)
+
+    def _take_scan(self, ctx: Any, margin: float) -> None:
+        """Scan this frame; its fittest pose replaces the tracked one (the window moved
+        there) when fitter than the GA's best by ``margin`` (and, in the tracked face's
+        place, on ``confirm`` scans in a row)."""
+        from vergence.vision.face.scan import scan
+
+        assert self.scan is not None
+        cands = scan(self.model, ctx, self._cam, z_range=self.scan_depth,
+                     roll_max=self._roll_max(), settings=self.scan)
+        self.scans += 1
+        self.last_scan = cands
+        if not cands or cands[0][0] <= self.ga.best_fitness + margin:
+            self._wins = 0
+            return
+        f, pose = cands[0]
+        if math.isfinite(margin) and self._concentric(pose):
+            self._wins += 1
+            if self._wins < self.confirm:
+                return
+        self._wins = 0
+        self._put(pose, f)
+
+    def _put(self, pose: F64, f: float) -> None:
+        """Move the window to ``pose`` and make it the GA's best (fitness ``f``)."""
+        new = self.window.update(True, pose)
+        self.ga.set_genome(new)
+        self.ga.inject(new.pose_params(pose[None])[0, new.index], f)
+        self.researched += 1
+
+    def _polish_best(self, ctx: Any) -> None:
+        """The GA's best polished by the scan's pattern search (same frame, same result):
+        the GA in a small window ends within its quantisation and its random numbers'
+        reach of the peak, 0.01-0.02 below it on some frames, enough for an alias to win a
+        comparison it should not."""
+        from vergence.vision.face.scan import polish
+
+        assert self.scan is not None
+        s = self.scan
+        pose = self.best_pose()
+        f, p = polish(self.model, ctx, pose[None], step=0.25 * s.step, ratio=s.ratio ** 0.25,
+                      roll_step=0.25 * math.radians(s.roll_step_deg), levels=s.levels,
+                      z_range=self.scan_depth, roll_max=self._roll_max())
+        if f[0] > self.ga.best_fitness:
+            g = self.ga.genome
+            vals = g.pose_params(p)[0, g.index]
+            if np.all((vals >= g.lo) & (vals <= g.hi)):
+                self.ga.inject(vals, float(f[0]))
+
+    def _evolve_scanned(self, ctx: Any) -> int:
+        fresh = self._since_start == 0
+        due = fresh or bool(self._streak) or (
+            self.research_every > 0 and self._frames % self.research_every == 0)
+        if fresh:
+            self._wins = 0
+            self._take_scan(ctx, -math.inf)
+        n = self._boosted(ctx)
+        self._polish_best(ctx)
+        if due and not fresh:
+            self._take_scan(ctx, self.research_margin)
+        return n
+
     def evolve(self, ctx: Any) -> int:
         self._frames += 1
+        if self.scan is not None:
+            return self._evolve_scanned(ctx)
         if self.research_every and self._frames > 1 and self._frames % self.research_every == 0:
             return self._evolve(ctx) + self._research(ctx)
         return self._evolve(ctx)

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from vergence.errors import ConfigError
 from vergence.vision.camera import CameraIntrinsics, StereoRig
 from vergence.vision.face.model import FaceBrightnessModel, FaceShape, rpy_of
+from vergence.vision.face.scan import ScanSettings
 from vergence.vision.face.tracker import FaceTracker, face_config
 from vergence.vision.frame import StereoFrame
 from vergence.vision.ga.genome import DOF_NAMES
@@ -71,6 +72,8 @@ def default_shape() -> FaceShape:
 #: The learned layout's roll half-range (ε3 = sin(roll/2): ±35°): a wider one let the
 #: tracker lock on a face-like pattern turned 57° (the carphone video, one GA seed in five).
 LEARNED_ROLL = 0.3
+#: The learned layout's face width (m): its model box (``FaceLayoutModel.width_m``).
+LEARNED_WIDTH = 0.15
 
 
 def video_tracker(
@@ -89,6 +92,7 @@ def video_tracker(
     starts: int | None = None,
     research_every: int = 0,
     research_margin: float | None = None,
+    scan: bool | ScanSettings | None = None,
 ) -> FaceTracker:
     """A face tracker for one camera: the window spans the field of view at mid depth and the
     given depth range, and follows the face. ``model``: a search model (default: the seed
@@ -98,8 +102,13 @@ def video_tracker(
     about the camera's axes: the orientation window does not follow the face unless all
     three are searched); ``starts``, ``research_every``, ``research_margin``: the
     :class:`FaceTracker`'s first-frame starts and whole-window search. ``model="learned"``
-    sets its own defaults: t and roll searched, roll within ±35°, 12 starts, a whole-window
-    search every 5 frames that takes over when fitter by 0.02."""
+    sets its own defaults: t and roll searched, roll within ±35°, a whole-window search
+    every 5 frames that takes over when fitter by 0.02, and (``scan``, default on for it)
+    that search, the first lock and the search after an invalid frame done by the
+    deterministic scan (:mod:`vergence.vision.face.scan`) while the GA tracks in a window
+    of ±0.5 face widths and ±20 % of the mid depth around the face, without proposals; with
+    ``scan=False`` the earlier random search (12 starts, a window over the whole view, a
+    second GA for the whole-window search)."""
     z_mid = 0.5 * (depth[0] + depth[1])
     half = z_mid * math.tan(math.radians(hfov_deg) / 2)
     ranges = {
@@ -112,12 +121,23 @@ def video_tracker(
     }
     if not 0 < depth[0] < depth[1]:
         raise ConfigError(f"depth range must be 0 < near < far, got {depth}")
+    propose = True
     if model == "learned":  # its tracker settings (docs/patient.md, the learned layout)
         unknown = unknown or ("x", "y", "z", "e3")
         turn = (turn[0], turn[1], min(turn[2], LEARNED_ROLL))
-        starts = 12 if starts is None else starts
         research_every = research_every or 5
         research_margin = 0.02 if research_margin is None else research_margin
+        scan = True if scan is None else scan
+        if scan:
+            starts = 1 if starts is None else starts
+            propose = False
+            local = 0.5 * LEARNED_WIDTH  # ±0.5 face widths (m) at any depth
+            ranges["x"] = (-local, local)
+            ranges["y"] = (-local, local)
+            ranges["z"] = (z_mid * 0.8, z_mid * 1.2)
+        else:
+            starts = 12 if starts is None else starts
+    scan_settings = ScanSettings() if scan is True else (scan or None)
     if model is None or isinstance(model, str):
         model = video_model(model or "seed", plane=plane, shape=shape, z_range=depth)
     if unknown is None:
@@ -131,8 +151,12 @@ def video_tracker(
         population=population,
         generations_per_frame=generations,
         seed=seed,
+        propose=propose,
     )
     trk = FaceTracker(cfg)
+    if scan_settings is not None:
+        trk.scan = scan_settings
+        trk.scan_depth = depth
     if starts is not None:
         trk.starts = starts
     trk.research_every = research_every

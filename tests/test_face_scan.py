@@ -1,0 +1,134 @@
+"""The deterministic scan of the face tracker (vision/face/scan.py): it finds the peak the
+model's own fitness has, the tracker's first lock does not depend on the GA's seed, and a
+challenger in the tracked face's place must win several scans in a row."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vergence.vision.face.scan import ScanSettings, image_poses, polish, scan
+from vergence.vision.face.video import mono_rig, read_video, recorded_face_video, video_model, video_tracker
+from vergence.vision.frame import StereoFrame
+
+HFOV, DEPTH = 40.0, (0.3, 1.0)
+
+
+@pytest.fixture(scope="module")
+def carphone() -> list[np.ndarray]:
+    return read_video(recorded_face_video())
+
+
+def _ctx(model, img):
+    rig = mono_rig(img.shape[1], img.shape[0], HFOV)
+    return model.prepare(StereoFrame(0.0, img, img, rig, index=0)), rig.left
+
+
+def test_scan_finds_the_model_peak_and_is_deterministic(carphone) -> None:
+    """The scan's best is at least the best of a dense upright grid of the same fitness (its
+    roll and polishing can only add), near that grid's peak, and the same on a second call."""
+    model = video_model("learned", z_range=DEPTH)
+    img = carphone[0]
+    ctx, cam = _ctx(model, img)
+    roll = 2 * math.asin(0.3)
+    a = scan(model, ctx, cam, z_range=DEPTH, roll_max=roll)
+    b = scan(model, ctx, cam, z_range=DEPTH, roll_max=roll)
+    assert a and [f for f, _ in a] == [f for f, _ in b]
+    assert all(a[k][0] >= a[k + 1][0] for k in range(len(a) - 1))
+    # a denser upright grid (3 px, widths 9 % apart) over the whole image
+    ws = model.width_m * cam.fx / np.geomspace(DEPTH[1] / 1.01, DEPTH[0] * 1.01, 15)
+    U, V, W = np.meshgrid(np.arange(10, 166, 3.0), np.arange(10, 134, 3.0), ws, indexing="ij")
+    G = np.column_stack([U.ravel(), V.ravel(), W.ravel(), np.zeros(U.size)])
+    F = np.empty(len(G))
+    model.evaluate(ctx, np.ascontiguousarray(image_poses(cam, model.width_m, G)), F)
+    best = G[int(np.argmax(F))]
+    f0, p0 = a[0]
+    assert f0 >= F.max() - 0.005
+    u = cam.fx * p0[0] / p0[2] + cam.cx
+    v = cam.fy * p0[1] / p0[2] + cam.cy
+    assert math.hypot(u - best[0], v - best[1]) < 0.15 * best[2]
+    # an empty frame has nothing to find
+    grey = np.full_like(img, 128)
+    ctx, cam = _ctx(model, grey)
+    assert scan(model, ctx, cam, z_range=DEPTH, roll_max=roll) == []
+    assert ScanSettings(step=0.0).problems() and not ScanSettings().problems()
+
+
+def test_polish_climbs_and_keeps_the_ranges(carphone) -> None:
+    model = video_model("learned", z_range=DEPTH)
+    ctx, cam = _ctx(model, carphone[0])
+    start = image_poses(cam, model.width_m, np.array([[86.0, 66.0, 50.0, 0.1]]))
+    f0 = np.empty(1)
+    model.evaluate(ctx, start, f0)
+    f, p = polish(model, ctx, start, step=0.05, ratio=1.06, roll_step=0.1, levels=3, z_range=DEPTH,
+                  roll_max=0.2)
+    assert f[0] >= f0[0] and DEPTH[0] < p[0, 2] < DEPTH[1]
+    assert abs(2 * math.atan2(p[0, 6], p[0, 3])) <= 0.2 + 1e-9
+
+
+def test_first_lock_does_not_depend_on_the_ga_seed(carphone) -> None:
+    """With the scan, different GA seeds start on the same face (the scan decides the first
+    lock) and stay on it over the first frames, within 10 % of OpenCV's box there."""
+    import cv2
+
+    casc = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+    frames = carphone[:6]
+    est = {}
+    for seed in (0, 7):
+        trk = video_tracker(176, HFOV, depth=DEPTH, model="learned", seed=seed)
+        assert trk.scan is not None
+        rig = mono_rig(176, 144, HFOV)
+        est[seed] = [trk.update(StereoFrame(k / 30, f, f, rig, index=k)) for k, f in enumerate(frames)]
+        assert trk.scans >= 2  # the first lock and the look at frame 5
+    for k, f in enumerate(frames):
+        a, b = est[0][k], est[7][k]
+        assert a.valid and b.valid
+        cam = trk._cam
+        uv = [(cam.fx * e.position[0] / e.position[2] + cam.cx,
+               cam.fy * e.position[1] / e.position[2] + cam.cy) for e in (a, b)]
+        assert math.hypot(uv[0][0] - uv[1][0], uv[0][1] - uv[1][1]) < 2.0
+        det = casc.detectMultiScale(cv2.cvtColor(f, cv2.COLOR_RGB2GRAY), 1.1, 5, minSize=(20, 20))
+        if len(det):
+            x, y, w, h = max(det, key=lambda d: d[2] * d[3])
+            assert math.hypot(uv[0][0] - (x + w / 2), uv[0][1] - (y + h / 2)) <= 0.1 * w
+
+
+def test_a_challenger_in_the_face_s_place_must_win_repeatedly(carphone) -> None:
+    """The scan's best replaces a valid track at once when it is elsewhere, but in the tracked
+    face's place (the head around it, a part of it) only after ``confirm`` winning scans."""
+    trk = video_tracker(176, HFOV, depth=DEPTH, model="learned", seed=0)
+    rig = mono_rig(176, 144, HFOV)
+    trk.update(StereoFrame(0.0, carphone[0], carphone[0], rig, index=0))
+    here = trk._last_valid.copy()
+    assert here is not None
+    same_place = here.copy()
+    same_place[:3] *= 0.6  # the same direction, nearer: a larger head in the same place
+    elsewhere = here.copy()
+    elsewhere[0] += 0.15  # a face width to the side
+    assert trk._concentric(same_place) and not trk._concentric(elsewhere)
+    ctx = trk.model.prepare(StereoFrame(0.0, carphone[0], carphone[0], rig, index=0))
+
+    def fake_scan(pose):
+        def f(*_a, **_k):
+            return [(trk.ga.best_fitness + 0.1, pose)]
+        return f
+
+    import vergence.vision.face.scan as scan_mod
+
+    real = scan_mod.scan
+    try:
+        scan_mod.scan = fake_scan(same_place)
+        before = trk.researched
+        for k in range(trk.confirm - 1):
+            trk._take_scan(ctx, 0.02)
+            assert trk.researched == before, k
+        trk._take_scan(ctx, 0.02)
+        assert trk.researched == before + 1
+        scan_mod.scan = fake_scan(elsewhere)
+        trk._last_valid = here
+        trk._take_scan(ctx, 0.02)
+        assert trk.researched == before + 2
+    finally:
+        scan_mod.scan = real

@@ -116,7 +116,8 @@ def scan(
 ) -> list[tuple[float, F64]]:
     """Scan one prepared frame (``ctx`` of ``model``, seen by ``cam``) for faces at depths
     ``z_range`` (m) and rolls within ±``roll_max`` (rad); returns (fitness, pose (7,))
-    of up to ``keep`` distinct polished peaks, fittest first (empty when nothing scores)."""
+    of up to ``keep`` distinct polished peaks, fittest first, less those that end on the
+    prior's edge (:func:`on_prior_edge`); empty when nothing scores."""
     s = settings or ScanSettings()
     width_m = float(model.width_m)
     w_lo = width_m * cam.fx / z_range[1]
@@ -160,7 +161,19 @@ def scan(
                       ratio=math.sqrt(s.ratio), roll_step=0.5 * math.radians(s.roll_step_deg),
                       levels=s.levels, z_range=z_range, roll_max=roll_max)
     order = np.argsort(-f, kind="stable")
-    return [(float(f[i]), poses[i]) for i in order if f[i] > 0]
+    return [(float(f[i]), poses[i]) for i in order
+            if f[i] > 0 and not on_prior_edge(poses[i], z_range, roll_max)]
+
+
+def on_prior_edge(pose: F64, z_range: tuple[float, float], roll_max: float, frac: float = 0.02) -> bool:
+    """Whether a pose sits at the edge of the depth prior (within ``frac`` of the nearest or
+    farthest depth) or of the roll range: the fitness is cut there, so the peak it climbed
+    lies outside — a pattern smaller or larger than a face can be here, or turned further
+    than one is searched (the RM-GA's rule: never valid on the search window's edge)."""
+    z = float(pose[2])
+    roll = abs(2.0 * math.atan2(float(pose[6]), float(pose[3])))
+    return bool(z >= z_range[1] / (1 + frac) or z <= z_range[0] * (1 + frac)
+                or (roll_max > 0 and roll >= roll_max * (1 - frac)))
 
 
 def polish(

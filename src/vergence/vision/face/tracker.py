@@ -145,7 +145,7 @@ class FaceTracker(RMGATracker):
         g = self.window.base
         if "e3" not in g.unknown:
             return 0.0
-        lo, hi = g.ranges[g.unknown.index("e3")]
+        lo, hi = g.ranges[DOF_NAMES.index("e3")]
         return 2.0 * math.asin(min(1.0, max(abs(lo), abs(hi))))
 
     confirm: int = 3
@@ -214,6 +214,19 @@ class FaceTracker(RMGATracker):
             vals = g.pose_params(p)[0, g.index]
             if np.all((vals >= g.lo) & (vals <= g.hi)):
                 self.ga.inject(vals, float(f[0]))
+
+    def _judge(self, ctx: Any, pose: F64, fit: float, edge: list[str]) -> tuple[bool, str]:
+        """The RM-GA's validity; with the scan also never on the edge of its depth prior or
+        roll range (:func:`~vergence.vision.face.scan.on_prior_edge`: the fitness is cut
+        there, the peak climbed lies outside)."""
+        valid, reason = super()._judge(ctx, pose, fit, edge)
+        if self.scan is not None and self.config.validity == "evidence":
+            from vergence.vision.face.scan import on_prior_edge
+
+            if on_prior_edge(pose, self.scan_depth, self._roll_max()):
+                why = "on the edge of the depth prior or the roll range"
+                return False, f"{reason}; {why}" if reason else why
+        return valid, reason
 
     def _evolve_scanned(self, ctx: Any) -> int:
         fresh = self._since_start == 0

@@ -131,6 +131,10 @@ def video_tracker(
         if scan:
             starts = 1 if starts is None else starts
             propose = False
+            # the roll window the learned layout documents (±35°); without the scan the
+            # earlier tracker is kept as it was measured, whose window was built before this
+            # limit and so searched ±60°
+            ranges["e3"] = (-turn[2], turn[2])
             local = 0.5 * LEARNED_WIDTH  # ±0.5 face widths (m) at any depth
             ranges["x"] = (-local, local)
             ranges["y"] = (-local, local)

@@ -89,6 +89,8 @@ def main() -> None:
     ap.add_argument("--plane", default="skin", help="skin | skin_surface | luma (the model's brightness)")
     ap.add_argument("--model", default="seed", help="seed (the patient scene's model) | layout | learned")
     ap.add_argument("--turn", type=float, nargs=3, default=(0.5, 0.5, 0.5), help="ε half-ranges (learned)")
+    ap.add_argument("--no-scan", action="store_true",
+                    help="learned: the earlier random search instead of the deterministic scan")
     a = ap.parse_args()
     frames, centre, scale, roll = make_video(a.frames, a.seed)
     with tempfile.TemporaryDirectory() as d:
@@ -99,7 +101,7 @@ def main() -> None:
         vw.release()
         video = [img for _, img in _Source(path, "video")]  # what vergence track reads
     assert len(video) == len(frames), (len(video), len(frames))
-    extra = {"turn": tuple(a.turn)} if a.model == "learned" else {}
+    extra = {"turn": tuple(a.turn), "scan": not a.no_scan} if a.model == "learned" else {}
     rows = track_face_frames(video, hfov_deg=60.0, generations=15, seed=a.seed, plane=a.plane, model=a.model,
                              **extra)
     det, haar_ms = haar(video)

@@ -36,9 +36,11 @@ on the astronaut video its fitness has a minimum at the true size (her blond hai
 where the side stripes expect dark). It is kept, opt-in (``video_model("layout")``), as the
 measured negative result of a hand-laid brightness layout. The same kernel with areas and
 weights learned from data (:class:`LearnedFaceLayout`, ``video_model("learned")``) does
-much better on the recorded video: 100 % of the cascade's frames within 10 % of its face
-width for 5 of 10 GA seeds, 31-84 % for the others (mean 80 %; target 90 %), but 0.7 % on
-the astronaut video.
+much better on the recorded video: with the random search 100 % of the cascade's frames
+within 10 % of its face width for 5 of 10 GA seeds, 31-84 % for the others (mean 80 %;
+target 90 %); with the deterministic scan of :mod:`vergence.vision.face.scan` 97-99 % for
+every seed; it still fails where its best peak is not the face (the astronaut video, the
+recorded video dimmed or noisier: docs/patient.md).
 """
 
 from __future__ import annotations

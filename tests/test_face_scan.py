@@ -132,3 +132,32 @@ def test_a_challenger_in_the_face_s_place_must_win_repeatedly(carphone) -> None:
         assert trk.researched == before + 2
     finally:
         scan_mod.scan = real
+
+
+def test_poses_on_the_edge_of_the_priors_are_refused() -> None:
+    """A pose at the nearest or farthest depth of the prior, or at the end of the roll
+    range, climbed a peak that lies outside: the scan does not return it and the tracker
+    does not call it valid."""
+    from vergence.vision.face.scan import on_prior_edge
+
+    roll = math.radians(35)
+    mid = np.array([0.0, 0.0, 0.6, 1.0, 0.0, 0.0, 0.0])
+    far = mid.copy()
+    far[2] = 0.999
+    near = mid.copy()
+    near[2] = 0.301
+    turned = mid.copy()
+    turned[3], turned[6] = math.cos(roll / 2), math.sin(roll / 2)
+    assert not on_prior_edge(mid, DEPTH, roll)
+    assert on_prior_edge(far, DEPTH, roll) and on_prior_edge(near, DEPTH, roll)
+    assert on_prior_edge(turned, DEPTH, roll) and not on_prior_edge(turned, DEPTH, 0.0)
+    trk = video_tracker(176, HFOV, depth=DEPTH, model="learned", seed=0)
+    img = np.full((144, 176, 3), 128, np.uint8)
+    ctx = trk.model.prepare(StereoFrame(0.0, img, img, mono_rig(176, 144, HFOV), index=0))
+    ok, why = trk._judge(ctx, far, 0.5, [])
+    assert not ok and "depth prior" in why
+    # without the scan the earlier tracker's rule is unchanged (the evidence alone says no face)
+    old = video_tracker(176, HFOV, depth=DEPTH, model="learned", seed=0, scan=False)
+    assert old.scan is None and old.starts == 12
+    ok, why = old._judge(ctx, far, 0.5, [])
+    assert not ok and "depth prior" not in why

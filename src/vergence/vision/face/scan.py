@@ -22,11 +22,16 @@ for a periodic look over the whole image and while the face is lost; the GA trac
 small window around the face between (temporal consistency: a peak elsewhere must beat the
 tracked face by ``margin`` on a scan to take over).
 
-The grid's settings (:class:`ScanSettings`) are set from the model's geometry, not from any
-video's scores: the centre step is 0.1 of the face width (the correlation's peak, read on
-the matched blur level, is about 0.2 W wide), successive widths 1.12 times apart (the
-fitness falls by less than half its peak at ±6 % of the size), rolls every 12° within the
-window's roll range.
+The grid's settings (:class:`ScanSettings`: centre step 0.1 of the face width, widths 1.12
+times apart, rolls every 12° within the window's roll range, 6 peaks polished) were set
+before any video was scanned and not tuned on any video's scores. Measured afterwards on the
+astronaut photo's face (the peak polished from the cascade's box, then F relative to it):
+sideways F is at 0.72-0.84 at ±0.1 W and 0.46-0.54 at ±0.2 W, but vertically it falls to
+0.4-0.6 at ±0.05 W and 0-0.33 at ±0.1 W; at 1.12 times the size 0.77, at ±12° roll
+0.78-0.80. So the grid samples the peak well in size, roll and across, and coarsely up and
+down (a grid point within ±0.05 W of the face's height keeps 0.4-0.6 of its F there, on the
+coarse template): a face can lose the coarse pass to an alias that the grid happens to hit
+squarely, which the 6 polished peaks make unlikely, not impossible.
 """
 
 from __future__ import annotations

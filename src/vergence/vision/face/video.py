@@ -142,6 +142,8 @@ def video_tracker(
         else:
             starts = 12 if starts is None else starts
     scan_settings = ScanSettings() if scan is True else (scan or None)
+    if scan_settings is not None and scan_settings.problems():
+        raise ConfigError("; ".join(scan_settings.problems()))
     if model is None or isinstance(model, str):
         model = video_model(model or "seed", plane=plane, shape=shape, z_range=depth)
     if unknown is None:

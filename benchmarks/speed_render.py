@@ -41,12 +41,15 @@ from vergence.gl import choose_backend
 
 choose_backend()
 
+import cv2  # noqa: E402
 import mujoco  # noqa: E402
+from numba import njit  # noqa: E402
 
 from vergence.config import config_from_dict  # noqa: E402
 from vergence.runner import ClosedLoop  # noqa: E402
 from vergence.sim.render import Exposure, StereoRenderer  # noqa: E402
 from vergence.vision.frame import StereoFrame  # noqa: E402
+from vergence.vision.hue.color import HueScorer  # noqa: E402
 from vergence.vision.rmga import RMGATracker  # noqa: E402
 
 # --- the implementations before, kept here to pair against ------------------------------
@@ -76,13 +79,38 @@ def legacy_develop(self: StereoRenderer, e: Exposure) -> StereoFrame:
     return StereoFrame(e.t, images[0], images[1], e.rig, e.index)
 
 
+@njit(cache=False, nogil=True)
+def _legacy_score_planes(hsv: Any, hue_lut: Any, sat_lut: Any, val_lut: Any,
+                         out: Any) -> None:  # pragma: no cover - compiled
+    """``hue.color._score_planes`` as it was (main at ac0e527): every row looked up."""
+    h, w = hsv.shape[0], hsv.shape[1]
+    gate = np.empty(w, dtype=np.float32)
+    for y in range(h):
+        for x in range(w):
+            gate[x] = sat_lut[hsv[y, x, 1]] * val_lut[hsv[y, x, 2]]
+        for k in range(hue_lut.shape[0]):
+            lut = hue_lut[k]
+            row = out[k, y]
+            for x in range(w):
+                row[x] = lut[hsv[y, x, 0]] * gate[x]
+
+
+def legacy_scores(self: HueScorer, rgb: Any, out: Any = None) -> Any:
+    """``HueScorer.scores`` as it was."""
+    hsv = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV_FULL), np.uint8)
+    if out is None:
+        out = np.empty((self.n_balls, rgb.shape[0], rgb.shape[1]), dtype=np.float32)
+    _legacy_score_planes(hsv, self._hue_lut, self._sat_lut, self._val_lut, out)
+    return out
+
+
 def close_legacy() -> None:
     for key in [k for k in _legacy_renderers if k[1] == threading.get_ident()]:
         _legacy_renderers.pop(key)[0].close()
 
 
 VARIANTS: dict[str, dict[str, Any]] = {
-    "before": {"develop": legacy_develop},
+    "before": {"develop": legacy_develop, "scores": legacy_scores},
     "after": {},
 }
 
@@ -92,14 +120,15 @@ def variant(name: str) -> Iterator[None]:
     """Patch the earlier implementations of ``name`` in (``after``: this tree as it is)."""
     patches = VARIANTS[name]
     saved = {}
-    if "develop" in patches:
-        saved["develop"] = StereoRenderer.develop
-        StereoRenderer.develop = patches["develop"]  # type: ignore[method-assign]
+    for key, cls in (("develop", StereoRenderer), ("scores", HueScorer)):
+        if key in patches:
+            saved[key] = (cls, getattr(cls, key))
+            setattr(cls, key, patches[key])
     try:
         yield
     finally:
-        if "develop" in saved:
-            StereoRenderer.develop = saved["develop"]  # type: ignore[method-assign]
+        for key, (cls, f) in saved.items():
+            setattr(cls, key, f)
 
 
 # --- isolation: one pair of images, one prepare ----------------------------------------
@@ -128,18 +157,26 @@ def isolation(rounds: int, n: int) -> dict[str, Any]:
             with variant(name):
                 f = src.develop(e)
             assert np.array_equal(f.left, ref.left) and np.array_equal(f.right, ref.right), name
+        model = loop.system.tracker.model  # type: ignore[attr-defined]
+        planes = model.prepare(ref).scores
+        for name in VARIANTS:
+            with variant(name):
+                p = model.prepare(ref).scores
+            assert np.array_equal(p.view(np.uint32), planes.view(np.uint32)), name
         rows: dict[str, list[tuple[float, float, float]]] = collections.defaultdict(list)
         for _ in range(rounds):
             for name in VARIANTS:
                 with variant(name):
                     src.develop(e)
-                    rows[name].append(_timed(lambda: src.develop(e), n))
-        for name, rs in rows.items():
+                    rows[f"render_{name}"].append(_timed(lambda: src.develop(e), n))
+                    rows[f"prepare_{name}"].append(_timed(lambda: model.prepare(ref), n))
+        for key, rs in rows.items():
             a = np.array(rs)
-            out[f"render_{name}"] = {"wall_ms": a[:, 0].min(), "thread_cpu_ms": a[:, 1].min(),
-                                     "process_cpu_ms": a[:, 2].min(),
-                                     "wall_ms_median": float(np.median(a[:, 0])),
-                                     "process_cpu_ms_median": float(np.median(a[:, 2]))}
+            out[key] = {"wall_ms": a[:, 0].min(), "thread_cpu_ms": a[:, 1].min(),
+                        "process_cpu_ms": a[:, 2].min(),
+                        "wall_ms_median": float(np.median(a[:, 0])),
+                        "thread_cpu_ms_median": float(np.median(a[:, 1])),
+                        "process_cpu_ms_median": float(np.median(a[:, 2]))}
         close_legacy()
     finally:
         loop.close()
@@ -208,6 +245,9 @@ def main() -> None:
     print(f"render pair: process CPU {b['process_cpu_ms']:.2f} -> {a['process_cpu_ms']:.2f} ms "
           f"({b['process_cpu_ms'] / a['process_cpu_ms']:.2f}x), wall {b['wall_ms']:.2f} -> "
           f"{a['wall_ms']:.2f} ms ({b['wall_ms'] / a['wall_ms']:.2f}x)", file=sys.stderr)
+    b, a = res["prepare_before"], res["prepare_after"]
+    print(f"prepare pair: thread CPU {b['thread_cpu_ms']:.3f} -> {a['thread_cpu_ms']:.3f} ms "
+          f"({b['thread_cpu_ms'] / a['thread_cpu_ms']:.2f}x)", file=sys.stderr)
     if args.loop:
         lb, la = res["loop_before"], res["loop_after"]
         print(f"loop rtf {lb['rtf']:.2f} -> {la['rtf']:.2f} ({la['rtf'] / lb['rtf']:.2f}x)",

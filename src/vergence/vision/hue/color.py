@@ -64,6 +64,9 @@ class HueScorer:
     _hue_lut: F32 = field(init=False, repr=False, compare=False)
     _sat_lut: F32 = field(init=False, repr=False, compare=False)
     _val_lut: F32 = field(init=False, repr=False, compare=False)
+    _lit: tuple[int, int] = field(init=False, repr=False, compare=False)
+    """The smallest S and V bytes whose gate is above 0 (256: none): a pixel below either
+    scores 0 for every ball (the gates are smoothsteps, non-decreasing)."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.half_width_deg <= 180.0:
@@ -88,6 +91,12 @@ class HueScorer:
         object.__setattr__(
             self, "_val_lut", _smoothstep(levels / 255.0, self.val_lo, self.val_hi).astype(np.float32)
         )
+        lit = []
+        for lut in (self._sat_lut, self._val_lut):
+            on = np.flatnonzero(lut > 0)
+            lit.append(int(on[0]) if on.size else 256)
+            assert np.all(lut[lit[-1]:] > 0) and np.all(lut[:lit[-1]] == 0)
+        object.__setattr__(self, "_lit", (lit[0], lit[1]))
 
     @classmethod
     def for_marker(cls, marker: Marker3D = DEFAULT_MARKER, **kw: float) -> HueScorer:
@@ -104,18 +113,32 @@ class HueScorer:
         hsv = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV_FULL), np.uint8)
         if out is None:
             out = np.empty((self.n_balls, rgb.shape[0], rgb.shape[1]), dtype=np.float32)
-        _score_planes(hsv, self._hue_lut, self._sat_lut, self._val_lut, out)
+        _score_planes(hsv, self._hue_lut, self._sat_lut, self._val_lut, self._lit[0],
+                      self._lit[1], out)
         return out
 
 
 @njit(cache=True, nogil=True)  # no fastmath: the products must round as OpenCV's multiply does
 def _score_planes(
-    hsv: NDArray[np.uint8], hue_lut: F32, sat_lut: F32, val_lut: F32, out: F32
+    hsv: NDArray[np.uint8], hue_lut: F32, sat_lut: F32, val_lut: F32, s_lit: int, v_lit: int,
+    out: F32,
 ) -> None:  # pragma: no cover - compiled
-    """``out[k, y, x] = hue_lut[k, H] * (sat_lut[S] * val_lut[V])`` in float32."""
+    """``out[k, y, x] = hue_lut[k, H] * (sat_lut[S] * val_lut[V])`` in float32.
+
+    A row without a pixel at S >= ``s_lit`` and V >= ``v_lit`` (where both gates are above
+    0) is all zeros, written as such without the look-ups: the same bytes (a gate of 0 times
+    a hue score in [0, 1] is +0.0), in a 640x480 frame of the closed loop about three rows
+    in four (the marker's colours fill a few; grey, white and dark pixels score 0)."""
     h, w = hsv.shape[0], hsv.shape[1]
     gate = np.empty(w, dtype=np.float32)
     for y in range(h):
+        lit = 0
+        for x in range(w):
+            lit += (hsv[y, x, 1] >= s_lit) & (hsv[y, x, 2] >= v_lit)
+        if lit == 0:
+            for k in range(hue_lut.shape[0]):
+                out[k, y, :] = 0.0
+            continue
         for x in range(w):
             gate[x] = sat_lut[hsv[y, x, 1]] * val_lut[hsv[y, x, 2]]
         for k in range(hue_lut.shape[0]):

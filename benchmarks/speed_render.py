@@ -11,8 +11,12 @@ times them, variant after variant, round after round:
   per image, the model's 1280x960 offscreen buffer); after, this tree's
   ``sim.render._GLTarget``. Wall clock, this thread's CPU time (``time.thread_time``) and the
   process's (``time.process_time``: the rasteriser's own threads included), per pair;
-* ``prepare`` — the hue score planes of both images (``MarkerHueModel.prepare``): before,
-  OpenCV's HSV conversion and the compiled plane pass per image; after, this tree's;
+* ``prepare`` — the hue score planes of both images as the tracker makes them: before,
+  OpenCV's HSV conversion and the compiled plane pass per image into a new buffer
+  (``MarkerHueModel.prepare``); after, this tree's (rows no ball's colour reaches written as
+  zeros without look-ups, into the tracker's own buffer, where they are not written again:
+  ``MarkerHueModel.prepare_reusing``; timed on the same frame again and again, as in the
+  loop where one frame's unlit rows are mostly the next one's);
 * ``loop`` — with ``--loop``: the 5 s lateral closed loop at 640x480 with the RM-GA
   (``vergence.bench.closed_loop_bench``), every variant in turn; real-time factor, the loop's
   wait for the tracker thread, and per frame the tracker thread's render and tracker time
@@ -50,6 +54,8 @@ from vergence.runner import ClosedLoop  # noqa: E402
 from vergence.sim.render import Exposure, StereoRenderer  # noqa: E402
 from vergence.vision.frame import StereoFrame  # noqa: E402
 from vergence.vision.hue.color import HueScorer  # noqa: E402
+from vergence.vision.hue.fitness import ScoreBuffer  # noqa: E402
+from vergence.vision.hue.model import MarkerHueModel  # noqa: E402
 from vergence.vision.rmga import RMGATracker  # noqa: E402
 
 # --- the implementations before, kept here to pair against ------------------------------
@@ -95,8 +101,8 @@ def _legacy_score_planes(hsv: Any, hue_lut: Any, sat_lut: Any, val_lut: Any,
                 row[x] = lut[hsv[y, x, 0]] * gate[x]
 
 
-def legacy_scores(self: HueScorer, rgb: Any, out: Any = None) -> Any:
-    """``HueScorer.scores`` as it was."""
+def legacy_scores(self: HueScorer, rgb: Any, out: Any = None, written: Any = None) -> Any:
+    """``HueScorer.scores`` as it was (``written``: not there; always None here)."""
     hsv = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV_FULL), np.uint8)
     if out is None:
         out = np.empty((self.n_balls, rgb.shape[0], rgb.shape[1]), dtype=np.float32)
@@ -110,7 +116,7 @@ def close_legacy() -> None:
 
 
 VARIANTS: dict[str, dict[str, Any]] = {
-    "before": {"develop": legacy_develop, "scores": legacy_scores},
+    "before": {"develop": legacy_develop, "scores": legacy_scores, "prepare_reusing": None},
     "after": {},
 }
 
@@ -120,7 +126,8 @@ def variant(name: str) -> Iterator[None]:
     """Patch the earlier implementations of ``name`` in (``after``: this tree as it is)."""
     patches = VARIANTS[name]
     saved = {}
-    for key, cls in (("develop", StereoRenderer), ("scores", HueScorer)):
+    for key, cls in (("develop", StereoRenderer), ("scores", HueScorer),
+                     ("prepare_reusing", MarkerHueModel)):
         if key in patches:
             saved[key] = (cls, getattr(cls, key))
             setattr(cls, key, patches[key])
@@ -158,10 +165,16 @@ def isolation(rounds: int, n: int) -> dict[str, Any]:
                 f = src.develop(e)
             assert np.array_equal(f.left, ref.left) and np.array_equal(f.right, ref.right), name
         model = loop.system.tracker.model  # type: ignore[attr-defined]
+        buf = ScoreBuffer()
+
+        def prepare() -> Any:  # as the tracker calls it
+            reusing = getattr(model, "prepare_reusing", None)
+            return reusing(ref, buf) if reusing is not None else model.prepare(ref)
+
         planes = model.prepare(ref).scores
         for name in VARIANTS:
             with variant(name):
-                p = model.prepare(ref).scores
+                p = prepare().scores
             assert np.array_equal(p.view(np.uint32), planes.view(np.uint32)), name
         rows: dict[str, list[tuple[float, float, float]]] = collections.defaultdict(list)
         for _ in range(rounds):
@@ -169,7 +182,7 @@ def isolation(rounds: int, n: int) -> dict[str, Any]:
                 with variant(name):
                     src.develop(e)
                     rows[f"render_{name}"].append(_timed(lambda: src.develop(e), n))
-                    rows[f"prepare_{name}"].append(_timed(lambda: model.prepare(ref), n))
+                    rows[f"prepare_{name}"].append(_timed(prepare, n))
         for key, rs in rows.items():
             a = np.array(rs)
             out[key] = {"wall_ms": a[:, 0].min(), "thread_cpu_ms": a[:, 1].min(),

@@ -68,6 +68,7 @@ from vergence.vision.ga.genome import (
 )
 from vergence.vision.ga.model import Evidence, SearchModel
 from vergence.vision.ga.window import SearchWindow, WindowSettings
+from vergence.vision.hue.fitness import ScoreBuffer
 from vergence.vision.hue.model import MarkerHueModel
 from vergence.vision.tracker import FITNESS_THRESHOLD, PoseEstimate
 
@@ -178,6 +179,9 @@ class RMGATracker:
             self.model = replace(self.model, orientation_known=True)
         self.window = SearchWindow(self.config.genome, self.config.window)
         self.ga = RealTimeGA(self.config.ga, self.window.genome, self.config.seed)
+        self._scores = ScoreBuffer()
+        """The hue model's score planes, kept from frame to frame (same scores, fewer bytes
+        written: :class:`~vergence.vision.hue.fitness.ScoreBuffer`)."""
         self.reset(self.config.seed)
 
     # -- protocol ---------------------------------------------------------------------
@@ -220,7 +224,8 @@ class RMGATracker:
         dtype); a frame without the marker (e.g. all black) gives ``valid=False``.
         """
         t0 = time.perf_counter()
-        ctx = self.model.prepare(frame)
+        reusing = getattr(self.model, "prepare_reusing", None)
+        ctx = reusing(frame, self._scores) if reusing is not None else self.model.prepare(frame)
         t1 = time.perf_counter()
         self.last_generations = self.evolve(ctx)
         t2 = time.perf_counter()

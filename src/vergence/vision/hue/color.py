@@ -106,29 +106,39 @@ class HueScorer:
     def n_balls(self) -> int:
         return len(self.hues_deg)
 
-    def scores(self, rgb: NDArray[np.uint8], out: F32 | None = None) -> F32:
-        """Score images ``(n_balls, H, W)`` float32 of one RGB uint8 image (H, W, 3)."""
+    def scores(self, rgb: NDArray[np.uint8], out: F32 | None = None,
+               written: NDArray[np.uint8] | None = None) -> F32:
+        """Score images ``(n_balls, H, W)`` float32 of one RGB uint8 image (H, W, 3).
+
+        ``written`` (H,) uint8, with ``out`` kept from the last image of the same size: 1
+        where a row of ``out`` may hold a non-zero score, 0 where it is all zeros already;
+        an unlit row (see :func:`_score_planes`) marked 0 is then left as it is, and the
+        marks are updated. None: every row of ``out`` is written."""
         if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"expected an (H, W, 3) uint8 RGB image, got {rgb.shape} {rgb.dtype}")
         hsv = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV_FULL), np.uint8)
         if out is None:
             out = np.empty((self.n_balls, rgb.shape[0], rgb.shape[1]), dtype=np.float32)
+        if written is None or written.shape != (rgb.shape[0],):
+            written = np.ones(rgb.shape[0], np.uint8)
         _score_planes(hsv, self._hue_lut, self._sat_lut, self._val_lut, self._lit[0],
-                      self._lit[1], out)
+                      self._lit[1], out, written)
         return out
 
 
 @njit(cache=True, nogil=True)  # no fastmath: the products must round as OpenCV's multiply does
 def _score_planes(
     hsv: NDArray[np.uint8], hue_lut: F32, sat_lut: F32, val_lut: F32, s_lit: int, v_lit: int,
-    out: F32,
+    out: F32, written: NDArray[np.uint8],
 ) -> None:  # pragma: no cover - compiled
     """``out[k, y, x] = hue_lut[k, H] * (sat_lut[S] * val_lut[V])`` in float32.
 
     A row without a pixel at S >= ``s_lit`` and V >= ``v_lit`` (where both gates are above
     0) is all zeros, written as such without the look-ups: the same bytes (a gate of 0 times
     a hue score in [0, 1] is +0.0), in a 640x480 frame of the closed loop about three rows
-    in four (the marker's colours fill a few; grey, white and dark pixels score 0)."""
+    in four (the marker's colours fill a few; grey, white and dark pixels score 0); and
+    not written at all where ``written[y]`` is 0 (the row holds zeros from an earlier image).
+    ``written[y]`` is set to whether row y may now hold non-zeros."""
     h, w = hsv.shape[0], hsv.shape[1]
     gate = np.empty(w, dtype=np.float32)
     for y in range(h):
@@ -136,9 +146,12 @@ def _score_planes(
         for x in range(w):
             lit += (hsv[y, x, 1] >= s_lit) & (hsv[y, x, 2] >= v_lit)
         if lit == 0:
-            for k in range(hue_lut.shape[0]):
-                out[k, y, :] = 0.0
+            if written[y]:
+                for k in range(hue_lut.shape[0]):
+                    out[k, y, :] = 0.0
+                written[y] = 0
             continue
+        written[y] = 1
         for x in range(w):
             gate[x] = sat_lut[hsv[y, x, 1]] * val_lut[hsv[y, x, 2]]
         for k in range(hue_lut.shape[0]):

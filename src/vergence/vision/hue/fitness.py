@@ -173,17 +173,47 @@ class FitnessContext:
         frame: StereoFrame,
         model: MarkerSampling | None = None,
         scorer: HueScorer | None = None,
+        reuse: ScoreBuffer | None = None,
     ) -> FitnessContext:
-        """Validate the frame, compute the hue scores of both images and build the context."""
+        """Validate the frame, compute the hue scores of both images and build the context;
+        with ``reuse``, in that buffer (the context before it is then overwritten)."""
         frame.validate()
         model = model or MarkerSampling()
         scorer = scorer or HueScorer.for_marker(model.marker)
         cam = frame.rig.left
         shape = (2, model.n_balls, cam.height, cam.width)
-        buf = padded_buffer(shape)[: int(np.prod(shape))].reshape(shape)
-        scorer.scores(frame.left, out=buf[0])
-        scorer.scores(frame.right, out=buf[1])
+        if reuse is None:
+            buf = padded_buffer(shape)[: int(np.prod(shape))].reshape(shape)
+            written: tuple[NDArray[np.uint8] | None, ...] = (None, None)
+        else:
+            buf, rows = reuse.stack(shape)
+            written = (rows[0], rows[1])
+        scorer.scores(frame.left, out=buf[0], written=written[0])
+        scorer.scores(frame.right, out=buf[1], written=written[1])
         return cls.from_stack(buf, frame.rig, model)
+
+
+class ScoreBuffer:
+    """A padded score stack that one tracker keeps from frame to frame (its contexts are
+    used one at a time): the planes are not allocated anew per frame, and a row that is all
+    zeros in this frame and was in the last (in the closed loop most of them: grey, white and
+    dark pixels score 0) is not written again (:meth:`HueScorer.scores
+    <vergence.vision.hue.color.HueScorer.scores>`, ``written``). The scores are the same as a
+    fresh stack's."""
+
+    def __init__(self) -> None:
+        self._flat: F32 | None = None
+        self._shape: tuple[int, ...] = ()
+        self._rows = np.empty((2, 0), np.uint8)
+
+    def stack(self, shape: tuple[int, ...]) -> tuple[F32, NDArray[np.uint8]]:
+        """The (2, n_balls, H, W) stack (a view of a :func:`padded_buffer`) and its (2, H)
+        row marks, new (every row marked) when ``shape`` differs from the last."""
+        if self._flat is None or shape != self._shape:
+            self._flat = padded_buffer(shape)
+            self._shape = shape
+            self._rows = np.ones((shape[0], shape[-2]), np.uint8)
+        return self._flat[: int(np.prod(shape))].reshape(shape), self._rows
 
 
 def padded_buffer(shape: tuple[int, ...]) -> F32:

@@ -36,7 +36,13 @@ from vergence.vision.frame import StereoFrame
 from vergence.vision.ga.engine import FastEvolve, GAArrays
 from vergence.vision.ga.model import Evidence, Refined
 from vergence.vision.hue.color import HueScorer
-from vergence.vision.hue.fitness import FitnessContext, evidence, evolve_frame, fitness_numba
+from vergence.vision.hue.fitness import (
+    FitnessContext,
+    ScoreBuffer,
+    evidence,
+    evolve_frame,
+    fitness_numba,
+)
 from vergence.vision.hue.refine import RefineSettings, outline_fit, refine
 from vergence.vision.hue.sampling import MarkerSampling
 
@@ -94,6 +100,11 @@ class MarkerHueModel:
 
     def prepare(self, frame: StereoFrame) -> FitnessContext:
         return FitnessContext.from_frame(frame, self.sampling, self._scorer())
+
+    def prepare_reusing(self, frame: StereoFrame, buffer: ScoreBuffer) -> FitnessContext:
+        """:meth:`prepare` into a tracker's own buffer (:class:`ScoreBuffer`: same scores,
+        fewer bytes written); the context of the buffer's last frame is overwritten."""
+        return FitnessContext.from_frame(frame, self.sampling, self._scorer(), reuse=buffer)
 
     def evaluate(self, ctx: FitnessContext, poses: F64, out: F64) -> None:
         fitness_numba(poses, ctx, out=out)

@@ -16,6 +16,11 @@ the same process), returning one flat dict — what ``vergence bench --json`` pr
   the tracker's thread. Pipelined, render and tracker run beside the other stages, so the
   stages add up to more than the wall time and ``other`` is not given;
 * ``loop_frame_ms_rmga`` — the RM-GA's wall time per video frame inside the loop;
+  ``loop_render_ms_rmga`` the same for rendering both images (on the tracker's thread);
+* ``render_pair_ms`` — both 640x480 images of one exposure (``StereoRenderer.develop``) on
+  their own, min of the repeats: wall clock, ``render_pair_cpu_ms`` the process's CPU time
+  (the rasteriser's threads included), ``render_pair_thread_cpu_ms`` the calling thread's
+  (:func:`render_pair_bench`);
 * the vision keys (``rmga_evals_per_s``, ``deap_evals_per_s``, ``rmga_vs_deap``,
   ``frame_ms_rmga``, ``fullsearch_301_s``, …: :mod:`vergence.vision.bench`), with
   ``rmga_evals_per_s_cpu`` / ``deap_evals_per_s_cpu`` / ``rmga_vs_deap_cpu`` the same rates
@@ -87,10 +92,42 @@ def bench_all(
             res[f"{t}_{k}_s"] = med[k] / med["sim"]
         if t == "rmga" and med["frames"] > 0:
             res["loop_frame_ms_rmga"] = 1e3 * med["tracker"] / med["frames"]
+            res["loop_render_ms_rmga"] = 1e3 * med["render"] / med["frames"]
     if "rtf_rmga" in res and "rtf_rmga_serial" in res:
         res["rtf_rmga_pipeline_gain"] = res["rtf_rmga"] / res["rtf_rmga_serial"]
+    res.update(render_pair_bench(repeats=repeats))
     if vision:
         from vergence.vision.bench import run_vision_bench
 
         res.update(run_vision_bench(quick=quick, repeats=repeats))
     return res
+
+
+def render_pair_bench(calls: int = 40, repeats: int = 3) -> dict[str, float]:
+    """Both 640x480 images of one exposure of the lateral scene (``StereoRenderer.develop``),
+    ``repeats`` rounds of ``calls``: ms per pair, min over the rounds, by wall clock, by the
+    process's CPU time (the rasteriser's own threads included) and by this thread's."""
+    import time
+
+    from vergence.runner import ClosedLoop
+
+    cfg = config_from_dict({"name": "bench", "run": {"duration": 0.1, "render": True},
+                            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.0},
+                            "tracker": {"kind": "rmga"}})
+    loop = ClosedLoop(cfg)
+    try:
+        src: Any = loop.system.source
+        e = src.expose()
+        src.develop(e)
+        rows = []
+        for _ in range(max(1, repeats)):
+            w0, p0, c0 = time.perf_counter(), time.process_time(), time.thread_time()
+            for _ in range(calls):
+                src.develop(e)
+            rows.append((time.perf_counter() - w0, time.process_time() - p0,
+                         time.thread_time() - c0))
+    finally:
+        loop.close()
+    a = 1e3 * np.array(rows) / calls
+    return {"render_pair_ms": float(a[:, 0].min()), "render_pair_cpu_ms": float(a[:, 1].min()),
+            "render_pair_thread_cpu_ms": float(a[:, 2].min())}

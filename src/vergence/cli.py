@@ -243,6 +243,9 @@ def bench(
     console.print(f"rmga and blobs: rendering and tracking on a second thread (run.pipeline), so "
                   f"their stages overlap; rmga_serial: the same loop on one thread. Pipeline "
                   f"gain for the RM-GA: {r['rtf_rmga_pipeline_gain']:.2f}x", highlight=False)
+    console.print(f"both 640x480 images of one exposure: {r['render_pair_ms']:.2f} ms wall, "
+                  f"{r['render_pair_cpu_ms']:.2f} ms CPU (rasteriser threads included)",
+                  highlight=False)
     if vision:
         from vergence.vision.bench import format_table
 

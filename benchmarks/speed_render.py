@@ -8,8 +8,9 @@ times them, variant after variant, round after round:
 
 * ``render`` — both images of one exposure (``StereoRenderer.develop``): before, through
   ``mujoco.Renderer`` (one ``make_current``, a flag copy, a flip into a temporary and our copy
-  per image, the model's 1280x960 offscreen buffer); after, this tree's
-  ``sim.render._GLTarget``. Wall clock, this thread's CPU time (``time.thread_time``) and the
+  per image, the model's 1280x960 offscreen buffer, every geom drawn); after, this tree's
+  ``sim.render._GLTarget`` (one ``make_current`` per pair, one flip, a framebuffer of the
+  images' size, geoms out of view left out). Wall clock, this thread's CPU time (``time.thread_time``) and the
   process's (``time.process_time``: the rasteriser's own threads included), per pair;
 * ``prepare`` — the hue score planes of both images as the tracker makes them: before,
   OpenCV's HSV conversion and the compiled plane pass per image into a new buffer

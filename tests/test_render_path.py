@@ -42,3 +42,44 @@ def test_pair_equals_mujoco_renderer(head: tuple[float, float, float]) -> None:
         assert img.flags.c_contiguous
     assert np.array_equal(one, frame.right)
     assert frame.left.std() > 1 and not np.array_equal(frame.left, frame.right)
+
+
+def test_geoms_out_of_view_left_out_with_the_same_bytes() -> None:
+    """The renderer leaves geoms entirely outside a camera's view out of its scene
+    (``cull_outside_view``); over random arm and head poses, some with the arm partly in
+    view, the images are still mujoco.Renderer's."""
+    w = SimWorld()
+    q0 = solve_hand_ik(w, seed_T_E0(), Q_START_GUESS)
+    rng = np.random.default_rng(0)
+    intr = w.spec.intrinsics
+    partly, culled = 0, []
+    with StereoRenderer(w) as r, mujoco.Renderer(w.model, height=intr.height,
+                                                   width=intr.width) as ref_r:
+        for _ in range(40):
+            q = q0.copy()
+            q[:7] += rng.normal(0.0, 0.6, 7)
+            q[7:] = rng.uniform(-1.2, 1.2, 3)
+            w.set_q(q)
+            w.set_target(seed_T_M0())
+            w.forward()
+            frame = r.capture()
+            culled.append(r._context().culled)
+            for side, img in (("left", frame.left), ("right", frame.right)):
+                ref_r.update_scene(w.data, camera=w.cam_ids[side])
+                ref = ref_r.render()
+                assert np.array_equal(img, ref), f"{side} image differs from mujoco.Renderer's"
+                partly += int((img != img[0, 0]).any(axis=2).sum() > 0)
+    assert partly >= 3 and min(culled) < max(culled) and max(culled) > 10
+
+
+def test_no_culling_where_out_of_view_geoms_can_show() -> None:
+    from vergence.sim.render import may_cull
+
+    assert may_cull(SimWorld().model)
+    mirror = mujoco.MjModel.from_xml_string(
+        '<mujoco><asset><material name="m" reflectance="0.5"/></asset><worldbody>'
+        '<geom type="plane" size="1 1 .1" material="m"/></worldbody></mujoco>')
+    shadow = mujoco.MjModel.from_xml_string(
+        '<mujoco><visual><quality shadowsize="1024"/></visual><worldbody>'
+        '<light pos="0 0 1" castshadow="true"/><geom size=".1"/></worldbody></mujoco>')
+    assert not may_cull(mirror) and not may_cull(shadow)

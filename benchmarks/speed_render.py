@@ -6,6 +6,11 @@ the control ticks (``runner.py``, ``run.pipeline``); that thread is the loop's l
 This script swaps the earlier implementations of its steps back in beside this tree's and
 times them, variant after variant, round after round:
 
+Variants, cumulative: ``before`` (main at ac0e527), ``path`` (this tree's render path
+without culling), ``cull`` (+ geoms out of view left out), ``rowskip`` (+ score-plane rows
+no ball colour reaches written as zeros without look-ups), ``after`` (+ the tracker's own
+score buffer: this tree).
+
 * ``render`` — both images of one exposure (``StereoRenderer.develop``): before, through
   ``mujoco.Renderer`` (one ``make_current``, a flag copy, a flip into a temporary and our copy
   per image, the model's 1280x960 offscreen buffer, every geom drawn); after, this tree's
@@ -52,6 +57,7 @@ from numba import njit  # noqa: E402
 
 from vergence.config import config_from_dict  # noqa: E402
 from vergence.runner import ClosedLoop  # noqa: E402
+from vergence.sim import render as render_mod  # noqa: E402
 from vergence.sim.render import Exposure, StereoRenderer  # noqa: E402
 from vergence.vision.frame import StereoFrame  # noqa: E402
 from vergence.vision.hue.color import HueScorer  # noqa: E402
@@ -116,8 +122,16 @@ def close_legacy() -> None:
         _legacy_renderers.pop(key)[0].close()
 
 
+def _no_cull(scene: Any, aspect: float) -> int:
+    return 0
+
+
+#: cumulative, one change at a time ("after": this tree as it is)
 VARIANTS: dict[str, dict[str, Any]] = {
     "before": {"develop": legacy_develop, "scores": legacy_scores, "prepare_reusing": None},
+    "path": {"cull": _no_cull, "scores": legacy_scores, "prepare_reusing": None},
+    "cull": {"scores": legacy_scores, "prepare_reusing": None},
+    "rowskip": {"prepare_reusing": None},
     "after": {},
 }
 
@@ -132,6 +146,9 @@ def variant(name: str) -> Iterator[None]:
         if key in patches:
             saved[key] = (cls, getattr(cls, key))
             setattr(cls, key, patches[key])
+    if "cull" in patches:
+        saved["cull_outside_view"] = (render_mod, render_mod.cull_outside_view)
+        render_mod.cull_outside_view = patches["cull"]
     try:
         yield
     finally:
@@ -255,6 +272,17 @@ def main() -> None:
         res.update(loop_rounds(args.loop_rounds, args.duration))
     res["load_avg_end"] = os.getloadavg()[0]
     print(json.dumps(res, indent=1, default=float))
+    for name in VARIANTS:
+        r, p = res[f"render_{name}"], res[f"prepare_{name}"]
+        print(f"{name:8s} render pair wall {r['wall_ms']:.3f} ms, process CPU "
+              f"{r['process_cpu_ms']:.3f}, thread CPU {r['thread_cpu_ms']:.3f} | prepare pair "
+              f"thread CPU {p['thread_cpu_ms']:.3f} ms", file=sys.stderr)
+        if args.loop:
+            lp = res[f"loop_{name}"]
+            print(f"{'':8s} loop rtf {lp['rtf']:.2f} (best {lp['rtf_best']:.2f}), process CPU "
+                  f"{lp['process_cpu_s_per_s']:.3f} s/s, per frame render "
+                  f"{lp['render_wall_ms']:.2f} ms wall, tracker {lp['tracker_wall_ms']:.2f} ms "
+                  f"wall, wait {lp['wait_s_per_s']:.3f} s/s", file=sys.stderr)
     b, a = res["render_before"], res["render_after"]
     print(f"render pair: process CPU {b['process_cpu_ms']:.2f} -> {a['process_cpu_ms']:.2f} ms "
           f"({b['process_cpu_ms'] / a['process_cpu_ms']:.2f}x), wall {b['wall_ms']:.2f} -> "

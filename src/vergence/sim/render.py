@@ -154,8 +154,8 @@ def cull_outside_view(scene: mujoco.MjvScene, aspect: float) -> int:
     entirely outside the camera's view; returns how many. The rest keep their order.
 
     A geom outside the view frustum gives no fragment, and without shadows and reflections
-    (the scene files; :func:`may_cull` checks the model) it has no other effect on the image, so the image is the same bytes;
-    the renderer saves its vertices (MuJoCo does not cull: for the head cameras of the
+    (the scene files; :func:`may_cull` checks the model) it has no other effect on the
+    image, so the image is the same bytes; the renderer saves its vertices (MuJoCo does not cull: for the head cameras of the
     PA-10 scene 16 of its 20 geoms, the arm and the head, are out of view and cost about a
     third of ``mjr_render``). The test is conservative: a frustum widened by
     ``CULL_MARGIN`` in both directions, the sphere 5 % + 1 mm larger, geoms without a model

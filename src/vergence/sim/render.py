@@ -155,9 +155,9 @@ def cull_outside_view(scene: mujoco.MjvScene, aspect: float) -> int:
 
     A geom outside the view frustum gives no fragment, and without shadows and reflections
     (the scene files; :func:`may_cull` checks the model) it has no other effect on the
-    image, so the image is the same bytes; the renderer saves its vertices (MuJoCo does not cull: for the head cameras of the
-    PA-10 scene 16 of its 20 geoms, the arm and the head, are out of view and cost about a
-    third of ``mjr_render``). The test is conservative: a frustum widened by
+    image, so the image is the same bytes; the renderer saves its vertices (MuJoCo does not
+    cull: for the head cameras of the PA-10 scene 13-17 of its 20 geoms, the arm and the
+    head, are out of view, about a third of ``mjr_render``). The test is conservative: a frustum widened by
     ``CULL_MARGIN`` in both directions, the sphere 5 % + 1 mm larger, geoms without a model
     bound (decor, planes) kept, and a geom left out only if it is outside the view of both
     of the scene's cameras (equal for a mono scene). ``tests/test_render_path.py`` compares

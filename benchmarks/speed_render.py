@@ -6,16 +6,16 @@ the control ticks (``runner.py``, ``run.pipeline``); that thread is the loop's l
 This script swaps the earlier implementations of its steps back in beside this tree's and
 times them, variant after variant, round after round:
 
-Variants, cumulative: ``before`` (main at ac0e527), ``path`` (this tree's render path
-without culling), ``cull`` (+ geoms out of view left out), ``rowskip`` (+ score-plane rows
+Variants, cumulative: ``before`` (main at ac0e527), ``path`` (this tree's render path),
+``rowskip`` (+ score-plane rows
 no ball colour reaches written as zeros without look-ups), ``after`` (+ the tracker's own
 score buffer: this tree).
 
 * ``render`` — both images of one exposure (``StereoRenderer.develop``): before, through
   ``mujoco.Renderer`` (one ``make_current``, a flag copy, a flip into a temporary and our copy
-  per image, the model's 1280x960 offscreen buffer, every geom drawn); after, this tree's
+  per image, the model's 1280x960 offscreen buffer); after, this tree's
   ``sim.render._GLTarget`` (one ``make_current`` per pair, one flip, a framebuffer of the
-  images' size, geoms out of view left out). Wall clock, this thread's CPU time (``time.thread_time``) and the
+  images' size). Wall clock, this thread's CPU time (``time.thread_time``) and the
   process's (``time.process_time``: the rasteriser's own threads included), per pair;
 * ``prepare`` — the hue score planes of both images as the tracker makes them: before,
   OpenCV's HSV conversion and the compiled plane pass per image into a new buffer
@@ -57,7 +57,6 @@ from numba import njit  # noqa: E402
 
 from vergence.config import config_from_dict  # noqa: E402
 from vergence.runner import ClosedLoop  # noqa: E402
-from vergence.sim import render as render_mod  # noqa: E402
 from vergence.sim.render import Exposure, StereoRenderer  # noqa: E402
 from vergence.vision.frame import StereoFrame  # noqa: E402
 from vergence.vision.hue.color import HueScorer  # noqa: E402
@@ -122,15 +121,10 @@ def close_legacy() -> None:
         _legacy_renderers.pop(key)[0].close()
 
 
-def _no_cull(scene: Any, aspect: float) -> int:
-    return 0
-
-
 #: cumulative, one change at a time ("after": this tree as it is)
 VARIANTS: dict[str, dict[str, Any]] = {
     "before": {"develop": legacy_develop, "scores": legacy_scores, "prepare_reusing": None},
-    "path": {"cull": _no_cull, "scores": legacy_scores, "prepare_reusing": None},
-    "cull": {"scores": legacy_scores, "prepare_reusing": None},
+    "path": {"scores": legacy_scores, "prepare_reusing": None},
     "rowskip": {"prepare_reusing": None},
     "after": {},
 }
@@ -146,9 +140,6 @@ def variant(name: str) -> Iterator[None]:
         if key in patches:
             saved[key] = (cls, getattr(cls, key))
             setattr(cls, key, patches[key])
-    if "cull" in patches:
-        saved["cull_outside_view"] = (render_mod, render_mod.cull_outside_view)
-        render_mod.cull_outside_view = patches["cull"]
     try:
         yield
     finally:

@@ -96,11 +96,6 @@ class _GLTarget:
             self.cams[side] = cam
         self.raw = np.empty((height, width, 3), np.uint8)
         """Bottom-up rows as OpenGL reads them, reused for every image."""
-        self.aspect = width / height
-        self.cull = may_cull(model)
-        """Whether geoms out of view may be left out (:func:`cull_outside_view`)."""
-        self.culled = 0
-        """Geoms left out of the last image (entirely outside its view)."""
         self.data = mujoco.MjData(model)
         """Scratch simulation state of :meth:`StereoRenderer.develop`."""
 
@@ -114,7 +109,6 @@ class _GLTarget:
         for i, side in enumerate(sides):
             mujoco.mjv_updateScene(model, data, self.option, None, self.cams[side], cat,
                                    self.scene)
-            self.culled = cull_outside_view(self.scene, self.aspect) if self.cull else 0
             mujoco.mjr_render(self.rect, self.scene, self.con)
             mujoco.mjr_readPixels(self.raw, None, self.rect, self.con)
             np.copyto(out[i], self.raw[::-1])
@@ -129,80 +123,6 @@ class _GLTarget:
         if self.gl is not None:
             self.gl.free()
         self.gl = None
-
-
-#: MjvGeom fields (mjvisualize.h), copied when a geom moves up in the scene's list
-_GEOM_FIELDS = ("type", "dataid", "objtype", "objid", "category", "matid", "texid", "texuniform",
-                "texcoord", "segid", "size", "pos", "mat", "rgba", "emission", "specular",
-                "shininess", "reflectance", "texrepeat", "castshadow", "label", "camdist",
-                "modelrbound", "transparent")
-
-#: the view's half-angles are widened by this factor for the test (a geom is left out only
-#: when it is clear of a frustum wider than the image's)
-CULL_MARGIN = 1.25
-
-
-def may_cull(model: mujoco.MjModel) -> bool:
-    """Whether a geom out of view leaves the image as it is: no shadows (no shadow map, or
-    no light casting them) and no reflective material (a mirror shows what is out of view)."""
-    shadows = model.vis.quality.shadowsize > 0 and bool(np.any(model.light_castshadow))
-    return not shadows and not bool(np.any(model.mat_reflectance > 0))
-
-
-def cull_outside_view(scene: mujoco.MjvScene, aspect: float) -> int:
-    """Leave out of ``scene`` the geoms whose bounding sphere (the model's ``rbound``) lies
-    entirely outside the camera's view; returns how many. The rest keep their order.
-
-    A geom outside the view frustum gives no fragment, and without shadows and reflections
-    (the scene files; :func:`may_cull` checks the model) it has no other effect on the
-    image, so the image is the same bytes; the renderer saves its vertices (MuJoCo does not
-    cull: for the head cameras of the PA-10 scene 13-17 of its 20 geoms, the arm and the
-    head, are out of view, about a third of ``mjr_render``). The test is conservative: a frustum widened by
-    ``CULL_MARGIN`` in both directions, the sphere 5 % + 1 mm larger, geoms without a model
-    bound (decor, planes) kept, and a geom left out only if it is outside the view of both
-    of the scene's cameras (equal for a mono scene). ``tests/test_render_path.py`` compares
-    the images with ``mujoco.Renderer``'s over poses where the arm is partly in view."""
-    n = scene.ngeom
-    if n == 0:
-        return 0
-    geoms = [scene.geoms[i] for i in range(n)]
-    pos = np.array([g.pos for g in geoms], dtype=np.float64)
-    rad = np.array([g.modelrbound for g in geoms], dtype=np.float64)
-    out = rad > 0.0
-    R = rad * 1.05 + 1e-3
-    for cam in (scene.camera[0], scene.camera[1]):
-        near, far = float(cam.frustum_near), float(cam.frustum_far)
-        if cam.orthographic or near <= 0.0:
-            return 0
-        fwd = np.array(cam.forward, dtype=np.float64)
-        up = np.array(cam.up, dtype=np.float64)
-        right = np.cross(fwd, up)
-        rel = pos - np.array(cam.pos, dtype=np.float64)
-        x, y, z = rel @ right, rel @ up, rel @ fwd
-        half_w = float(cam.frustum_width) or 0.5 * aspect * (cam.frustum_top - cam.frustum_bottom)
-        t_r = CULL_MARGIN * (abs(float(cam.frustum_center)) + half_w) / near
-        t_t = CULL_MARGIN * max(abs(float(cam.frustum_top)), abs(float(cam.frustum_bottom))) / near
-        outside = (z + R < near) | (z - R > far)
-        for a, t in ((x, t_r), (-x, t_r), (y, t_t), (-y, t_t)):
-            outside |= (a - z * t) / np.sqrt(1.0 + t * t) > R
-        out &= outside
-    if not out.any():
-        return 0
-    j = 0
-    for i in range(n):
-        if out[i]:
-            continue
-        if j != i:
-            src, dst = geoms[i], geoms[j]
-            for f in _GEOM_FIELDS:
-                v = getattr(src, f)
-                if isinstance(v, np.ndarray):
-                    getattr(dst, f)[...] = v
-                else:
-                    setattr(dst, f, v)
-        j += 1
-    scene.ngeom = j
-    return n - j
 
 
 class StereoRenderer:

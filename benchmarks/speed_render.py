@@ -116,9 +116,11 @@ def legacy_scores(self: HueScorer, rgb: Any, out: Any = None, written: Any = Non
     return out
 
 
-def close_legacy() -> None:
-    for key in [k for k in _legacy_renderers if k[1] == threading.get_ident()]:
-        _legacy_renderers.pop(key)[0].close()
+def close_legacy(every_thread: bool = False) -> None:
+    """Close the legacy renderers of this thread (``every_thread``: also of ended threads)."""
+    for key in [k for k in _legacy_renderers if every_thread or k[1] == threading.get_ident()]:
+        with contextlib.suppress(Exception):
+            _legacy_renderers.pop(key)[0].close()
 
 
 #: cumulative, one change at a time ("after": this tree as it is)
@@ -242,6 +244,7 @@ def loop_rounds(rounds: int, duration: float) -> dict[str, Any]:
             row.update({f"{k}_ms": 1e3 * v / fr for k, v in acc.items()})
             rows[name].append(row)
             print(name, json.dumps({k: round(v, 3) for k, v in row.items()}), flush=True)
+    close_legacy(every_thread=True)
     out: dict[str, Any] = {}
     for name, rs in rows.items():
         out[f"loop_{name}"] = {k: float(np.median([r[k] for r in rs])) for k in rs[0]}

@@ -83,8 +83,9 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     def read() -> None:
         assert p.stdout is not None
         for line in p.stdout:
-            w, t = line.split()
-            seen.append((float(w), float(t)))
+            parts = line.split()
+            if len(parts) == 2:  # the kill can cut the last line short
+                seen.append((float(parts[0]), float(parts[1])))
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()

@@ -29,7 +29,10 @@ score buffer: this tree).
   (wall and thread CPU).
 
 Every variant's images and score planes are checked equal to this tree's (bytes). Run:
-``python benchmarks/speed_render.py [--rounds 5] [--loop] [--loop-rounds 3]``.
+``python benchmarks/speed_render.py [--rounds 5] [--loop] [--loop-rounds 3]``; with
+``--split N`` instead: this tree's loop pipelined with rendering on the tracker's thread (the
+default), pipelined with rendering on the loop's thread (a source without ``expose`` /
+``develop``), and all on one thread, N interleaved rounds.
 """
 
 from __future__ import annotations
@@ -252,6 +255,62 @@ def loop_rounds(rounds: int, duration: float) -> dict[str, Any]:
     return out
 
 
+class _LoopRenders:
+    """A stereo source without ``expose``/``develop``: the pipelined loop then renders on its
+    own thread (``capture``) and the tracker's thread only tracks."""
+
+    def __init__(self, src: Any) -> None:
+        self._src = src
+        self.has_images = src.has_images
+
+    def capture(self) -> StereoFrame:
+        frame: StereoFrame = self._src.capture()
+        return frame
+
+    def close(self) -> None:
+        self._src.close()
+
+
+def split_rounds(rounds: int, duration: float) -> dict[str, Any]:
+    """This tree's loop three ways, interleaved: pipelined with rendering on the tracker's
+    thread (the default), pipelined with rendering on the loop's thread, one thread."""
+    import tempfile
+    from pathlib import Path
+
+    def one(mode: str) -> tuple[float, float, float]:
+        cfg = config_from_dict({
+            "name": "split", "run": {"duration": duration, "render": True,
+                                     "pipeline": mode != "serial"},
+            "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.0},
+            "tracker": {"kind": "rmga"}})
+        loop = ClosedLoop(cfg)
+        if mode == "loop_renders":
+            loop.system.source = _LoopRenders(loop.system.source)  # type: ignore[assignment]
+        try:
+            with tempfile.TemporaryDirectory() as d:
+                p0 = time.process_time()
+                tm = loop.run(Path(d) / "split.h5").timing
+                cpu = time.process_time() - p0
+        finally:
+            loop.close()
+        return tm.realtime_factor, tm.wait / tm.sim, cpu / tm.sim
+
+    modes = ("tracker_renders", "loop_renders", "serial")
+    for m in modes:
+        one(m)  # compile and warm
+    rows: dict[str, list[tuple[float, float, float]]] = collections.defaultdict(list)
+    for _ in range(rounds):
+        for m in modes:
+            rows[m].append(one(m))
+            rtf, wait, cpu = rows[m][-1]
+            print(f"{m:16s} rtf {rtf:.2f} wait {wait:.3f} s/s CPU {cpu:.3f} s/s "
+                  f"load {os.getloadavg()[0]:.1f}", flush=True)
+    return {f"split_{m}": {"rtf": float(np.median([r[0] for r in rs])),
+                           "rtf_min": min(r[0] for r in rs), "rtf_best": max(r[0] for r in rs),
+                           "cpu_s_per_s": float(np.median([r[2] for r in rs]))}
+            for m, rs in rows.items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=5)
@@ -259,7 +318,13 @@ def main() -> None:
     ap.add_argument("--loop", action="store_true", help="also the closed loop, paired")
     ap.add_argument("--loop-rounds", type=int, default=3)
     ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--split", type=int, default=0, metavar="ROUNDS",
+                    help="only this tree's loop with rendering on the tracker's thread, on "
+                         "the loop's thread, and all on one thread, interleaved")
     args = ap.parse_args()
+    if args.split:
+        print(json.dumps(split_rounds(args.split, args.duration), indent=1))
+        return
     res: dict[str, Any] = {"load_avg": os.getloadavg()[0]}
     res.update(isolation(args.rounds, args.calls))
     if args.loop:

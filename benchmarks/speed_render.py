@@ -255,37 +255,22 @@ def loop_rounds(rounds: int, duration: float) -> dict[str, Any]:
     return out
 
 
-class _LoopRenders:
-    """A stereo source without ``expose``/``develop``: the pipelined loop then renders on its
-    own thread (``capture``) and the tracker's thread only tracks."""
-
-    def __init__(self, src: Any) -> None:
-        self._src = src
-        self.has_images = src.has_images
-
-    def capture(self) -> StereoFrame:
-        frame: StereoFrame = self._src.capture()
-        return frame
-
-    def close(self) -> None:
-        self._src.close()
-
-
 def split_rounds(rounds: int, duration: float) -> dict[str, Any]:
     """This tree's loop three ways, interleaved: pipelined with rendering on the tracker's
-    thread (the default), pipelined with rendering on the loop's thread, one thread."""
+    thread (``run.pipeline_render = "tracker"``), pipelined with rendering on the loop's
+    thread (the default since these figures), one thread."""
     import tempfile
     from pathlib import Path
 
     def one(mode: str) -> tuple[float, float, float]:
         cfg = config_from_dict({
             "name": "split", "run": {"duration": duration, "render": True,
-                                     "pipeline": mode != "serial"},
+                                     "pipeline": mode != "serial",
+                                     "pipeline_render": ("tracker" if mode == "tracker_renders"
+                                                         else "loop")},
             "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.0},
             "tracker": {"kind": "rmga"}})
         loop = ClosedLoop(cfg)
-        if mode == "loop_renders":
-            loop.system.source = _LoopRenders(loop.system.source)  # type: ignore[assignment]
         try:
             with tempfile.TemporaryDirectory() as d:
                 p0 = time.process_time()

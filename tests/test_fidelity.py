@@ -94,7 +94,9 @@ def test_realistic_cameras_render_on_the_tracker_thread_and_give_the_same_run(tm
         sy.close()
     runs = []
     for pipe in (False, True):
-        cfg = config_from_dict({**base, "name": f"p{pipe}", "run": {"duration": 0.3, "pipeline": pipe}})
+        cfg = config_from_dict({**base, "name": f"p{pipe}",
+                                "run": {"duration": 0.3, "pipeline": pipe,
+                                        "pipeline_render": "tracker"}})
         run_config(cfg, tmp_path / f"{pipe}.h5")
         with h5py.File(tmp_path / f"{pipe}.h5") as f:
             names: list[str] = []

@@ -28,22 +28,28 @@ def test_pipelined_run_equals_serial_run(tmp_path: Path, kind: str) -> None:
             "tracker": {"kind": kind}, "record": {"save_frames": True}}
     runs = {}
     switch = sys.getswitchinterval()
-    for pipe in (False, True):
-        cfg = config_from_dict({**base, "run": {"duration": 0.7, "pipeline": pipe}})
-        res = run_config(cfg, tmp_path / f"{pipe}.h5")
+    # one thread; pipelined with the images rendered on the loop's thread (default) and on the
+    # tracker's thread (two-stage capture)
+    for key, pipe, where in (("serial", False, "loop"), ("loop", True, "loop"),
+                             ("tracker", True, "tracker")):
+        cfg = config_from_dict({**base, "run": {"duration": 0.7, "pipeline": pipe,
+                                                "pipeline_render": where}})
+        res = run_config(cfg, tmp_path / f"{key}.h5")
         assert res.stop_reason == "finished"
-        runs[pipe] = _datasets(tmp_path / f"{pipe}.h5")
+        runs[key] = _datasets(tmp_path / f"{key}.h5")
         assert sys.getswitchinterval() == switch  # the loop's GIL setting is undone after a run
-    serial, piped = runs[False], runs[True]
-    assert serial.keys() == piped.keys()
+    serial = runs["serial"]
     assert len(serial["frame/t"]) == 21  # every frame has its row, the last ones included
-    for name, a in serial.items():
-        if name.endswith("track_s"):
-            continue  # wall-clock seconds
-        b = piped[name]
-        same = (np.array_equal(a, b, equal_nan=True) if a.dtype.kind in "fiub"
-                else bool((a == b).all()))
-        assert same, f"{name} differs between the pipelined and the one-thread loop"
+    for key in ("loop", "tracker"):
+        piped = runs[key]
+        assert serial.keys() == piped.keys()
+        for name, a in serial.items():
+            if name.endswith("track_s"):
+                continue  # wall-clock seconds
+            b = piped[name]
+            same = (np.array_equal(a, b, equal_nan=True) if a.dtype.kind in "fiub"
+                    else bool((a == b).all()))
+            assert same, f"{name} differs between the pipelined ({key} renders) and the one-thread loop"
 
 
 def test_two_stage_capture_same_bytes_on_another_thread() -> None:

@@ -9,14 +9,17 @@ the same process), returning one flat dict — what ``vergence bench --json`` pr
 * ``rtf_oracle``, ``rtf_rmga``, ``rtf_blobs`` — real-time factor (simulated / wall seconds),
   median of the repeats (``*_best``: the best), with the loop's defaults: the RM-GA and the
   blob tracker pipelined (rendering and tracking of frame k on a second thread during the
-  ticks to frame k + 1, ``run.pipeline``); ``rtf_rmga_serial`` the RM-GA with everything on
-  one thread, in the same rounds (``rtf_rmga_pipeline_gain`` = their ratio);
+  ticks to frame k + 1, ``run.pipeline``; the images rendered on the loop's thread,
+  ``run.pipeline_render = "loop"``); ``rtf_rmga_serial`` the RM-GA with everything on one
+  thread, in the same rounds (``rtf_rmga_pipeline_gain`` = their ratio);
+  ``rtf_rmga_tracker_render`` pipelined with the images rendered on the tracker's thread
+  (``run.pipeline_render = "tracker"``);
 * ``<tracker>_<stage>_s`` — seconds of physics, render, tracker, control, record and the
   rest, per simulated second, of the median run; ``<tracker>_wait_s`` the loop's wait for
   the tracker's thread. Pipelined, render and tracker run beside the other stages, so the
   stages add up to more than the wall time and ``other`` is not given;
 * ``loop_frame_ms_rmga`` — the RM-GA's wall time per video frame inside the loop;
-  ``loop_render_ms_rmga`` the same for rendering both images (on the tracker's thread);
+  ``loop_render_ms_rmga`` the same for rendering both images;
 * ``render_pair_ms`` — both 640x480 images of one exposure (``StereoRenderer.develop``) on
   their own, min of the repeats: wall clock, ``render_pair_cpu_ms`` the process's CPU time
   (the rasteriser's threads included), ``render_pair_thread_cpu_ms`` the calling thread's
@@ -39,11 +42,11 @@ from vergence.config import config_from_dict
 from vergence.runner import run_config
 
 STAGES = ("physics", "render", "tracker", "control", "record")
-TRACKERS = ("oracle", "rmga", "blobs", "rmga_serial")
+TRACKERS = ("oracle", "rmga", "blobs", "rmga_serial", "rmga_tracker_render")
 
 
 def closed_loop_bench(duration: float = 5.0, tracker: str = "oracle",
-                      pipeline: bool = True) -> dict[str, float]:
+                      pipeline: bool = True, pipeline_render: str = "loop") -> dict[str, float]:
     """Run a lateral loop (rendering on, recording on) with ``tracker`` and split its wall
     time (seconds per stage, ``wall``, ``sim``, ``realtime_factor``, ``frames``)."""
     import tempfile
@@ -51,7 +54,8 @@ def closed_loop_bench(duration: float = 5.0, tracker: str = "oracle",
 
     cfg = config_from_dict({
         "name": "bench",
-        "run": {"duration": duration, "render": True, "pipeline": pipeline},
+        "run": {"duration": duration, "render": True, "pipeline": pipeline,
+                "pipeline_render": pipeline_render},
         "target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.0},
         "tracker": {"kind": tracker},
     })
@@ -79,15 +83,16 @@ def bench_all(
     runs: dict[str, list[dict[str, float]]] = {t: [] for t in trackers}
     for _ in range(max(1, repeats)):
         for t in trackers:
-            serial = t.endswith("_serial")
-            runs[t].append(closed_loop_bench(duration, t.removesuffix("_serial"),
-                                             pipeline=not serial))
+            serial, on_tracker = t.endswith("_serial"), t.endswith("_tracker_render")
+            kind = t.removesuffix("_serial").removesuffix("_tracker_render")
+            runs[t].append(closed_loop_bench(duration, kind, pipeline=not serial,
+                                             pipeline_render="tracker" if on_tracker else "loop"))
     for t, rs in runs.items():
         rtf = [r["realtime_factor"] for r in rs]
         med = rs[int(np.argsort(rtf)[len(rtf) // 2])]
         res[f"rtf_{t}"] = float(np.median(rtf))
         res[f"rtf_{t}_best"] = float(max(rtf))
-        overlapped = med["wait"] > 0 or t in ("rmga", "blobs")
+        overlapped = med["wait"] > 0 or t in ("rmga", "blobs", "rmga_tracker_render")
         for k in (*STAGES, "wait", *(() if overlapped else ("other",))):
             res[f"{t}_{k}_s"] = med[k] / med["sim"]
         if t == "rmga" and med["frames"] > 0:

@@ -240,9 +240,11 @@ def bench(
     tb.add_row("[bold]real-time factor (best)",
                *(f"{r[f'rtf_{t}']:.2f}x ({r[f'rtf_{t}_best']:.2f}x)" for t in TRACKERS))
     console.print(tb)
-    console.print(f"rmga and blobs: rendering and tracking on a second thread (run.pipeline), so "
-                  f"their stages overlap; rmga_serial: the same loop on one thread. Pipeline "
-                  f"gain for the RM-GA: {r['rtf_rmga_pipeline_gain']:.2f}x", highlight=False)
+    console.print(f"rmga and blobs: tracking on a second thread (run.pipeline), so their stages "
+                  f"overlap; rmga_serial: the same loop on one thread; rmga_tracker_render: "
+                  f"pipelined with the images rendered on the tracker's thread "
+                  f"(run.pipeline_render = 'tracker'). Pipeline gain for the RM-GA: "
+                  f"{r['rtf_rmga_pipeline_gain']:.2f}x", highlight=False)
     console.print(f"both 640x480 images of one exposure: {r['render_pair_ms']:.2f} ms wall, "
                   f"{r['render_pair_cpu_ms']:.2f} ms CPU (rasteriser threads included)",
                   highlight=False)

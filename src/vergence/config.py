@@ -31,6 +31,11 @@ class RunSection(_M):
     pipeline: bool = Field(
         True, description="track frame k on a second thread during the ticks to frame k+1 "
         "(needs tracker.latency_frames >= 1; same results, less wall time)")
+    pipeline_render: Literal["loop", "tracker"] = Field(
+        "loop", description="with run.pipeline, which thread renders the images of a source "
+        "that captures in two stages (the simulated cameras): 'loop' renders them on the loop's "
+        "thread before the ticks (faster with a CPU rasteriser, which uses every core), "
+        "'tracker' on the tracker's thread beside the ticks; same results either way")
 
     @model_validator(mode="after")
     def _one_frame(self) -> RunSection:

@@ -10,9 +10,11 @@ the next 33 ms would). The loop is lockstep and deterministic for a given config
 With a latency of one frame or more the tracker really can take those 33 ms: with
 ``run.pipeline`` (default) a tracker that says its update depends only on the frame and its
 own state (``off_thread = True``: the RM-GA, the blob tracker) tracks frame k on a second
-thread while this one runs the control ticks up to frame k + 1; a source that captures in
-two stages (the simulated cameras: ``expose`` here, ``develop`` there) has its images
-rendered on that thread too. The estimate reaches the
+thread while this one runs the control ticks up to frame k + 1. The images are rendered on
+this thread before the ticks (``run.pipeline_render = "loop"``, default: MuJoCo's CPU
+rasteriser uses every core and is fastest with nothing beside it), or, with ``"tracker"``,
+on the tracker's thread beside the ticks, for a source that captures in two stages (the
+simulated cameras: ``expose`` here, ``develop`` there). The estimate reaches the
 controller at the same tick as without the pipeline, so a run's numbers are the same; only
 the wall clock changes. The frame's row, and what taps see of it, follow when its estimate
 is in (one frame later than the images; a stop or the end of a run waits for it).
@@ -260,7 +262,8 @@ class ClosedLoop:
             switch0 = sys.getswitchinterval()
             if cfg.run.pipeline and lp.latency >= 1 and getattr(sy.tracker, "off_thread", False):
                 lp.worker = ThreadPoolExecutor(1, thread_name_prefix="vergence-tracker")
-                lp.staged = hasattr(sy.source, "expose") and hasattr(sy.source, "develop")
+                lp.staged = (cfg.run.pipeline_render == "tracker" and hasattr(sy.source, "expose")
+                             and hasattr(sy.source, "develop"))
                 sys.setswitchinterval(min(switch0, PIPELINE_SWITCH_INTERVAL_S))
             wall0 = time.perf_counter()
             reason = "finished"

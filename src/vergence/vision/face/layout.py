@@ -61,6 +61,7 @@ from vergence.vision.face.model import (
     face_seen_problem,
     luma,
 )
+from vergence.vision.face.normalise import FrameNormaliser
 from vergence.vision.frame import StereoFrame
 from vergence.vision.ga.kernels import CameraArrays, apply_rt, bilinear, pose_rt, to_camera, to_pixel
 from vergence.vision.ga.model import Evidence, Refined
@@ -498,6 +499,9 @@ class FaceLayoutModel:
     blur: float = 0.0
     """Gaussian blur of the brightness plane, σ in pixels (0: none): each point then reads
     the brightness of a small image area, as eq. 18's "brightness value in the image area"."""
+    normalise: FrameNormaliser | None = None
+    """Exposure and noise normalisation of each image before its brightness and skin gate
+    are taken (:mod:`vergence.vision.face.normalise`; None: the images as they are)."""
 
     @property
     def name(self) -> str:
@@ -526,7 +530,10 @@ class FaceLayoutModel:
         frame.validate()
         import cv2
 
-        base = np.stack([self.brightness(frame.left), self.brightness(frame.right)])
+        left = frame.left if self.normalise is None else self.normalise(frame.left)
+        right = left if frame.right is frame.left else (
+            frame.right if self.normalise is None else self.normalise(frame.right))
+        base = np.stack([self.brightness(left), self.brightness(right)])
         levels = [base]
         for lev in range(1, self.levels):
             sig = 0.5 * 2.0**lev
@@ -543,7 +550,7 @@ class FaceLayoutModel:
             np.ascontiguousarray(w_out),
             *self._signed(inner, w_in, outer, w_out),
             1 if _same_view(frame) else 2,
-            np.ascontiguousarray(np.stack([self.skin_gate(frame.left), self.skin_gate(frame.right)])),
+            np.ascontiguousarray(np.stack([self.skin_gate(left), self.skin_gate(right)])),
         )
 
     def _signed(self, inner: F64, w_in: F64, outer: F64, w_out: F64) -> tuple[F64, F64, F64]:

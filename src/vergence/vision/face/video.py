@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from vergence.errors import ConfigError
 from vergence.vision.camera import CameraIntrinsics, StereoRig
 from vergence.vision.face.model import FaceBrightnessModel, FaceShape, rpy_of
+from vergence.vision.face.normalise import FrameNormaliser
 from vergence.vision.face.scan import ScanSettings
 from vergence.vision.face.tracker import FaceTracker, face_config
 from vergence.vision.frame import StereoFrame
@@ -232,6 +233,11 @@ def track_face_frames(
     return rows
 
 
+#: The learned layout's frame normalisation (exposure gain and noise blur,
+#: :mod:`vergence.vision.face.normalise`; None: the frames as they are).
+LEARNED_NORMALISE: FrameNormaliser | None = FrameNormaliser()
+
+
 def video_model(
     kind: str = "seed", plane: str = "skin", shape: FaceShape | None = None,
     z_range: tuple[float, float] | None = None,
@@ -254,7 +260,8 @@ def video_model(
     if kind == "learned":
         from vergence.vision.face.layout import LEARNED_BOX, FaceLayoutModel, LearnedFaceLayout
 
-        return FaceLayoutModel(LearnedFaceLayout(box=LEARNED_BOX), z_range=z_range)
+        return FaceLayoutModel(LearnedFaceLayout(box=LEARNED_BOX), z_range=z_range,
+                               normalise=LEARNED_NORMALISE)
     raise ConfigError(f"face model must be 'seed', 'layout', 'meanface' or 'learned', got {kind!r}")
 
 

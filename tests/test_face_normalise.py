@@ -39,6 +39,8 @@ def test_clean_frames_pass_unchanged_and_the_estimates_read_the_frame(carphone) 
     assert 6.5 < noise_sigma(noisy) < 9.5
     assert norm.blur_sigma(noisy) > 0.8 and norm.blur_sigma(img) == 0.0
     assert noise_sigma(norm(noisy)) < 0.5 * noise_sigma(noisy)
+    very = np.clip(img + rng.normal(0, 40, img.shape), 0, 255).astype(np.uint8)
+    assert norm.blur_sigma(very) == norm.max_blur  # capped: a small face keeps its eyes
     assert FrameNormaliser(gain_to=0.45)(dim) is dim  # a lower target leaves the dim frame
     with pytest.raises(ValueError):
         FrameNormaliser(gain_to=2.0)

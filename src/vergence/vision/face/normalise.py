@@ -20,7 +20,8 @@ cascade's output or any truth):
   zero on any locally planar image; median, so edges hardly count) — 0.25-1.25 DN on the
   recorded video and its compressed copy, 8 DN (luma) with σ 12 DN per colour channel added;
   above ``noise_from`` the frame is blurred with a Gaussian of σ_b = σ / ``noise_per_px``
-  (white noise falls by 1 / (2 √π σ_b) under it) before its luma and skin gate are taken.
+  (white noise falls by 1 / (2 √π σ_b) under it), at most ``max_blur`` px, before its luma
+  and skin gate are taken.
 
 Both steps leave a clean, well-exposed frame exactly as it was.
 """
@@ -74,6 +75,9 @@ class FrameNormaliser:
     """Noise σ (DN luma) above which the frame is blurred."""
     noise_per_px: float = 8.0
     """σ_b = σ / noise_per_px (px): 1 px, the pyramid's level-1 blur, at σ 8 DN."""
+    max_blur: float = 1.2
+    """Largest σ_b (px): more blur takes a small face's eyes and mouth with the noise (on the
+    σ 12 DN copy σ_b ≥ 1.6 px lost the face to the head alias; docs/patient.md)."""
 
     def problems(self) -> list[str]:
         bad = []
@@ -81,8 +85,9 @@ class FrameNormaliser:
             bad.append(f"gain_to must be in [0, 1], got {self.gain_to}")
         if self.max_gain < 1.0:
             bad.append(f"max_gain must be >= 1, got {self.max_gain}")
-        if self.noise_per_px <= 0:
-            bad.append(f"noise_per_px must be > 0, got {self.noise_per_px}")
+        if self.noise_per_px <= 0 or self.max_blur < 0:
+            bad.append(f"noise_per_px must be > 0 and max_blur >= 0, got {self.noise_per_px}, "
+                       f"{self.max_blur}")
         return bad
 
     def __post_init__(self) -> None:
@@ -93,7 +98,7 @@ class FrameNormaliser:
     def blur_sigma(self, img: U8) -> float:
         """The blur σ_b (px) for this frame's noise; 0 below ``noise_from``."""
         s = noise_sigma(img)
-        return s / self.noise_per_px if s > self.noise_from else 0.0
+        return min(self.max_blur, s / self.noise_per_px) if s > self.noise_from else 0.0
 
     def __call__(self, img: U8) -> U8:
         """The frame as the model reads it (the same array where neither step applies)."""

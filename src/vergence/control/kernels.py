@@ -133,44 +133,10 @@ def damped_solve(J, lam2):  # type: ignore[no-untyped-def]
 @njit(cache=True, nogil=True)
 def _quat_error(Rc, Rd):  # type: ignore[no-untyped-def]
     """:func:`vergence.spatial.quat_error`: vector part of the quaternion of ``Rcᵀ Rd``
-    (Shepperd's method, then :func:`~vergence.spatial.quat_canonical`)."""
-    M = Rc.T @ Rd
-    m00, m01, m02 = M[0, 0], M[0, 1], M[0, 2]
-    m10, m11, m12 = M[1, 0], M[1, 1], M[1, 2]
-    m20, m21, m22 = M[2, 0], M[2, 1], M[2, 2]
-    q = np.empty(4)
-    tr = m00 + m11 + m22
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q[0] = 0.25 * s
-        q[1] = (m21 - m12) / s
-        q[2] = (m02 - m20) / s
-        q[3] = (m10 - m01) / s
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q[0] = (m21 - m12) / s
-        q[1] = 0.25 * s
-        q[2] = (m01 + m10) / s
-        q[3] = (m02 + m20) / s
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q[0] = (m02 - m20) / s
-        q[1] = (m01 + m10) / s
-        q[2] = 0.25 * s
-        q[3] = (m12 + m21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q[0] = (m10 - m01) / s
-        q[1] = (m02 + m20) / s
-        q[2] = (m12 + m21) / s
-        q[3] = 0.25 * s
-    n = math.sqrt(np.dot(q, q))
-    out = np.empty(3)
-    sign = -1.0 if q[0] / n < 0 else 1.0
-    for i in range(3):
-        v = q[i + 1] / n
-        out[i] = -v if sign < 0 else v
-    return out, n
+    (:func:`_quat`: Shepperd's method, then :func:`~vergence.spatial.quat_canonical`); and
+    that quaternion's norm before normalising."""
+    q, n = _quat(Rc.T @ Rd)
+    return q[1:].copy(), n
 
 
 @njit(cache=True, nogil=True)

@@ -73,8 +73,6 @@ def default_shape() -> FaceShape:
 #: The learned layout's roll half-range (ε3 = sin(roll/2): ±35°): a wider one let the
 #: tracker lock on a face-like pattern turned 57° (the carphone video, one GA seed in five).
 LEARNED_ROLL = 0.3
-#: The learned layout's face width (m): its model box (``FaceLayoutModel.width_m``).
-LEARNED_WIDTH = 0.15
 
 
 def video_tracker(
@@ -122,8 +120,11 @@ def video_tracker(
     }
     if not 0 < depth[0] < depth[1]:
         raise ConfigError(f"depth range must be 0 < near < far, got {depth}")
+    learned = model == "learned"
+    if model is None or isinstance(model, str):
+        model = video_model(model or "seed", plane=plane, shape=shape, z_range=depth)
     propose = True
-    if model == "learned":  # its tracker settings (docs/patient.md, the learned layout)
+    if learned:  # its tracker settings (docs/patient.md, the learned layout)
         unknown = unknown or ("x", "y", "z", "e3")
         turn = (turn[0], turn[1], min(turn[2], LEARNED_ROLL))
         research_every = research_every or 5
@@ -136,7 +137,7 @@ def video_tracker(
             # earlier tracker is kept as it was measured, whose window was built before this
             # limit and so searched ±60°
             ranges["e3"] = (-turn[2], turn[2])
-            local = 0.5 * LEARNED_WIDTH  # ±0.5 face widths (m) at any depth
+            local = 0.5 * float(model.width_m)  # ±0.5 face widths (m) at any depth
             ranges["x"] = (-local, local)
             ranges["y"] = (-local, local)
             ranges["z"] = (z_mid * 0.8, z_mid * 1.2)
@@ -145,8 +146,6 @@ def video_tracker(
     scan_settings = ScanSettings() if scan is True else (scan or None)
     if scan_settings is not None and scan_settings.problems():
         raise ConfigError("; ".join(scan_settings.problems()))
-    if model is None or isinstance(model, str):
-        model = video_model(model or "seed", plane=plane, shape=shape, z_range=depth)
     if unknown is None:
         seed_model = isinstance(model, FaceBrightnessModel)
         unknown = ("x", "y", "z", "e3") if seed_model else ("x", "y", "z", "e2", "e3")

@@ -59,7 +59,7 @@ def damped_pinv(J: F64, sigma_min: float, lambda_max: float, lam2: float | None 
     """``Jᵀ (J Jᵀ + λ² I)⁻¹`` with λ = 0 away from singularities (plain pseudo-inverse)."""
     if lam2 is None:
         lam2 = damping_for(J, sigma_min, lambda_max)
-    if kernels.AVAILABLE and J.dtype == np.float64 and J.ndim == 2 and _contiguous(J):
+    if kernels.AVAILABLE and _contiguous(J):
         X, info = kernels.damped_solve(J, float(lam2))  # the same floats, compiled
         if info == 0:
             return X.T  # type: ignore[no-any-return]

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -83,8 +83,8 @@ class RealisticExposure(Exposure):
     positions: the joint velocities (motion blur extrapolates the joints back along them) and
     the target's depth in each camera (defocus)."""
 
-    qvel: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
-    depth: tuple[float, float] = (0.0, 0.0)
+    qvel: NDArray[np.float64]
+    depth: tuple[float, float]
 
 
 class RealisticStereoSource(StereoRenderer):

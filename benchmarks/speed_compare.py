@@ -144,6 +144,16 @@ def measure(src: Path, scaling: bool) -> dict[str, float]:
     raise RuntimeError(f"measurement failed for {src}:\n{p.stdout}\n{p.stderr}")
 
 
+def extract_src(ref: str, root: Path) -> Path:
+    """``src/`` of git ``ref`` of this repository written under ``root`` (made here): run
+    with ``PYTHONPATH=root/src`` for that tree's code. Returns ``root``."""
+    root.mkdir()
+    arch = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "src"],
+                          capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(root)], input=arch, check=True)
+    return root
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--base", default="main", help="git ref to compare against")
@@ -152,11 +162,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write all rounds here")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        base_root = Path(d) / "base"
-        base_root.mkdir()
-        arch = subprocess.run(["git", "-C", str(ROOT), "archive", a.base, "src"],
-                              capture_output=True, check=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(base_root)], input=arch, check=True)
+        base_root = extract_src(a.base, Path(d) / "base")
         runs: dict[str, list[dict[str, float]]] = {"base": [], "new": []}
         for _ in range(a.rounds):
             runs["base"].append(measure(base_root / "src", a.scaling))

@@ -37,6 +37,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from speed_compare import extract_src  # (benchmarks/ is on the path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -175,11 +176,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write all rounds here")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        base_root = Path(d) / "base"
-        base_root.mkdir()
-        arch = subprocess.run(["git", "-C", str(ROOT), "archive", a.base, "src"],
-                              capture_output=True, check=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(base_root)], input=arch, check=True)
+        base_root = extract_src(a.base, Path(d) / "base")
         runs: dict[str, list[dict[str, float]]] = {"base": [], "new": [], "off": []}
         for src in (base_root / "src", ROOT / "src"):  # fill numba's caches first (JIT time)
             subprocess.run([sys.executable, "-c", WARM, "1" if a.rtf else "0"], check=True,

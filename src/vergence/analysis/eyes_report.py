@@ -26,7 +26,7 @@ from vergence.analysis.fidelity import _f, _table, depth_scores, t0_of
 from vergence.analysis.summary import Summary
 from vergence.errors import RunFileError
 from vergence.experiments.execute import job_path
-from vergence.experiments.studies import EYE_CASES, STUDIES, Job
+from vergence.experiments.studies import EYE_CASES, Job, heading
 from vergence.record import RunFile
 
 DPI = 80
@@ -105,7 +105,7 @@ def eyes_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> st
     _figure(res, beside, omegas, cases, out / fig)
     k1 = tomllib.loads(RunFile(job_path(runs, items[0])).config_toml)["camera"]["dist"][0]
     md = [
-        f"## {STUDIES['longitudinal_eyes']}",
+        heading('longitudinal_eyes'),
         "",
         "Seed 000 Sect. 3.2: the camera motors are open loop, \"controlled to rotate a certain "
         "degree without getting the actual angle during the rotation, which makes the accurate "

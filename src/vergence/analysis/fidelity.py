@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from vergence.analysis.frequency import steady_state_start, tracking_errors
 from vergence.analysis.summary import Summary
 from vergence.experiments.execute import job_path
-from vergence.experiments.studies import STUDIES, Job
+from vergence.experiments.studies import Job, conclusions_number, heading
 from vergence.record import RunFile
 
 F64 = NDArray[np.float64]
@@ -146,7 +146,7 @@ def lens_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> st
                 + (f", eye-vergence {b['rms']:.1f} mm" if b is not None else "")
             )
     md = [
-        f"## {STUDIES['longitudinal_lens']}",
+        heading('longitudinal_lens'),
         "",
         f"Study 1 again, with the true cameras' lens distorting radially (`camera.dist = [{k1}]`, "
         "OpenCV's model: barrel, as small wide-angle lenses are; the images are rendered as "
@@ -305,7 +305,7 @@ def seed002_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
               "EE phase °", "gaze R gain dB", "gaze R phase °"]
     paper_ratio = PAPER_LATERAL["eye_vergence"] / PAPER_LATERAL["fixed"]
     md = [
-        f"## {STUDIES['seed002']}",
+        heading('seed002'),
         "",
         "Seed 002's own set-up: cameras 150 mm either side of the head centre, desired relation "
         "`Ed ψ_M = [0, 0, 500]` mm (eq. 49) with the target starting there, 33 fps, the pose "
@@ -419,10 +419,47 @@ def conclusions_section(summary: Summary) -> str:
                      f"{_f(g('seed002.eye_vergence.lost_at_rad_s'), 2)}",
                      "fixed head: " + _predicts(fs, PAPER_LATERAL["fixed"]) + "; eye-vergence: "
                      + _predicts(es, PAPER_LATERAL["eye_vergence"])])
+    side = g("patient.side_to_side.gaze_error_peak_mm")
+    if math.isfinite(side):
+        rms = g("patient.side_to_side.gaze_error_rms_mm")
+        rows.append(["Patient robot follows a person moving side to side (seed 003 Sect. 6.2)",
+                     "control error \"only up to about 60 [mm]\"",
+                     f"gaze error peak {side:.1f} mm, RMS {rms:.1f} mm, fitness min "
+                     f"{_f(g('patient.side_to_side.fitness_min'), 3)}",
+                     "reproduced (peak ≤ 60 mm)" if side <= 60 else "NOT reproduced (peak > 60 mm)"])
+    rot = [(T, g(f"patient.rotating.T{T}.gaze_error_peak_mm"),
+            g(f"patient.rotating.T{T}.valid_fraction"), g(f"patient.rotating.T{T}.fitness_min"))
+           for T in (30, 40) if f"patient.rotating.T{T}.valid_fraction" in d]
+    if rot:
+        rows.append(["Patient robot tracks the rotating face, T = 30 and 40 s (seed 003 Sect. 6.1)",
+                     "gazing point \"attenuated sometime\", high fitness: \"can track\"",
+                     "; ".join(f"T = {T} s: peak {p:.1f} mm, valid {100 * v:.0f} %, fitness min "
+                               f"{_f(fm, 3)}" for T, p, v, fm in rot),
+                     "reproduced" if all(v >= 0.99 for _, _, v, _ in rot) else
+                     "lock lost in part of the run"])
+    se = g("humanoid.screw.fit_se_pos_mm")
+    if math.isfinite(se):
+        sa = g("humanoid.screw.fit_se_ang_rad")
+        rows.append(["EKF gripper pose on the screw motion, linear-fit standard error (seed 004 "
+                     "Sect. 4)", "about 2 mm and 0.04 rad",
+                     f"{se:.2f} mm, {_f(sa, 4)} rad (against the truth: "
+                     f"{_f(g('humanoid.screw.pos_rms_mm'), 2)} mm, "
+                     f"{_f(g('humanoid.screw.ori_rms_rad'), 4)} rad RMS)",
+                     "reproduced (no worse)" if se <= 2.0 and sa <= 0.04 else "worse than the paper's"])
+    st = g("humanoid.stacking.successes")
+    if math.isfinite(st):
+        trials = g("humanoid.stacking.trials")
+        rows.append(["Self-calibrating loop stacks blocks from a large pose error (seed 004 Sect. 5)",
+                     "one successful run shown (Fig. 6); no rate or calibration error printed",
+                     f"mis-calibrated (10 mm, 5°, ±5 %): EKF loop {st:.0f} of {trials:.0f}; open loop "
+                     f"(look once, then move) {_f(g('humanoid.stacking.open_loop_successes'), 0)} "
+                     f"of {trials:.0f}",
+                     "reproduced, with a rate the paper does not give" if st >= 0.95 * trials else
+                     "EKF loop below 95 %"])
     if not rows:
         return ""
     return "\n".join([
-        "## Conclusions: the seeds' claims beside ours",
+        f"## {conclusions_number()}. Conclusions: the seeds' claims beside ours",
         "",
         "Every number here is read from `summary.json`, i.e. from the run files above.",
         "",
@@ -455,7 +492,7 @@ def fullsearch_xz_section(runs: Path, jobs: list[Job], out: Path, summary: Summa
     if not items:
         return ""
     md = [
-        f"## {STUDIES['fullsearch_xz']}",
+        heading('fullsearch_xz'),
         "",
         "Seed 000's own search: the pure GA of the seeds (no refinement, fixed window, F >= 0.1; "
         "`tracker.seed_faithful`) searching `E x`, `E z` only (`E y` and the orientation held at "
@@ -574,7 +611,7 @@ def lateral_identified_section(runs: Path, jobs: list[Job], out: Path, summary: 
     header = ["ω rad/s", "head", "in view %", "lost", "η hand", "η right", "η left", "EE gain dB",
               "EE phase °", "gaze R gain dB", "gaze R phase °"]
     md = [
-        f"## {STUDIES['lateral_identified']}",
+        heading('lateral_identified'),
         "",
         "Study 3 (pose given, `200 sin(ωt)` mm sideways) with the identified gains "
         "(`control.profile = \"identified\"`: K_Pp = 0.517 s⁻¹ fitted to seed 000 Fig. 10; eye "

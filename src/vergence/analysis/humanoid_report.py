@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from vergence.analysis.summary import Summary
 from vergence.experiments.execute import job_path
 from vergence.experiments.humanoid import ScrewResult, judge, screw_figures
-from vergence.experiments.studies import STUDIES, Job
+from vergence.experiments.studies import Job, heading
 from vergence.record import RunFile
 from vergence.spatial import inv_T, make_T, quat_to_R
 
@@ -92,7 +92,7 @@ def humanoid_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -
     mine = [j for j in jobs if j.study == "humanoid"]
     if not mine:
         return ""
-    lines = [f"## {STUDIES['humanoid']}", ""]
+    lines = [heading('humanoid'), ""]
     screw_jobs = [j for j in mine if j.key == "screw"]
     if screw_jobs:
         j = screw_jobs[0]

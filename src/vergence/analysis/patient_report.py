@@ -21,7 +21,7 @@ from vergence.experiments.patient import (
     stops_matching,
     valid_but_off,
 )
-from vergence.experiments.studies import STUDIES, Job
+from vergence.experiments.studies import Job, heading
 from vergence.record import RunFile
 
 DPI = 80
@@ -113,12 +113,13 @@ def figure_turn(rf: RunFile, start: float, rate: float, turn_max: float, path: P
 
 
 def patient_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -> str:
-    """Section ``## 5.``: rotating face (T = 30, 40 s), side-to-side person, turning face."""
+    """The patient study's section: rotating face (T = 30, 40 s), side-to-side person,
+    turning face."""
     mine = {j.key: j for j in jobs if j.study == "patient"}
     if not mine:
         return ""
     lines = [
-        f"## 5. {STUDIES['patient']}",
+        heading("patient"),
         "",
         "The patient robot (4-DoF body, 3-DoF eye-vergence head, cameras 35 mm either side of "
         "the head centre; `assets/patient.xml`, Table 1) gazes at a textured head (the face of "
@@ -217,6 +218,7 @@ def patient_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) ->
             "(contrast in each image) does not tell a face seen at 70° from its cheek and hair.",
             "",
             "![patient_turn](patient_turn.png)",
+            "",
         ]
     return "\n".join(lines)
 

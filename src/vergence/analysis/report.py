@@ -27,7 +27,7 @@ from vergence.analysis.humanoid_report import humanoid_section
 from vergence.analysis.patient_report import patient_section
 from vergence.analysis.summary import Summary
 from vergence.experiments.execute import job_path
-from vergence.experiments.studies import STUDIES, Job
+from vergence.experiments.studies import Job, heading
 from vergence.record import RunFile
 
 F64 = NDArray[np.float64]
@@ -114,7 +114,7 @@ def longitudinal_section(runs: Path, jobs: list[Job], out: Path, summary: Summar
             ]
         )
     md = [
-        f"## 1. {STUDIES['longitudinal']}",
+        heading("longitudinal"),
         "",
         "Target `150 − 150 cos(ωt)` mm along the cameras' depth, RM-GA on 3-DoF position "
         "(60 individuals, 10 generations per frame), 1 frame of latency, estimates accepted by "
@@ -214,7 +214,7 @@ def fullsearch_section(runs: Path, jobs: list[Job], out: Path, summary: Summary)
     if not items:
         return ""
     md = [
-        f"## 2. {STUDIES['fullsearch']}",
+        heading("fullsearch"),
         "",
         "Eye-vergence head, RM-GA on 3-DoF position (seeds' F >= 0.1 rule). At six time points "
         "the stereo frame is "
@@ -420,9 +420,8 @@ def lateral_section(runs: Path, jobs: list[Job], out: Path, summary: Summary,
     if ga:
         header += ["valid %", "GA err RMS mm"]
     th = _thresholds(curves)
-    n = 3 if study == "lateral" else 4
     md = [
-        f"## {n}. {STUDIES[study]}",
+        heading(study),
         "",
         "Target `200 sin(ωt)` mm sideways (seed 002 eq. 48). Head and desired relation as in "
         "seeds 000/001 (cameras ±120 mm, `Ed ψ_M = [0, −100, 545]` mm): with seed 002's ±150 mm "

@@ -40,6 +40,19 @@ STUDIES = {
     "(seed 000 Sect. 3.2, seed 001 Sect. 4.3)",
 }
 
+
+
+def heading(study: str) -> str:
+    """The report's level-2 heading of ``study``, numbered by its place in :data:`STUDIES`
+    (the report's order); the conclusions come after them all (:func:`conclusions_number`)."""
+    return f"## {list(STUDIES).index(study) + 1}. {STUDIES[study]}"
+
+
+def conclusions_number() -> int:
+    """The number of the report's closing section (after every study's)."""
+    return len(STUDIES) + 1
+
+
 LONG_OMEGAS = (1.256, 0.628, 0.314, 0.209)
 #: The seeds' studies accept an RM-GA estimate by the seeds' rule, F >= 0.1 (seed 000 Sect. 4:
 #: "the visual servoing feedback would be cut when fitness values become less than 0.1").

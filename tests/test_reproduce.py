@@ -84,6 +84,10 @@ def test_quick_reproduction_report_is_computed_from_run_files(quick):
                                     "--only", "lateral"])
     assert res2.exit_code == 0
     assert "reused 4 finished run(s)" in res2.output
+    # and its report says so, with the run time behind it rather than the seconds of this call
+    head = (report.parent / "report_lateral" / "README.md").read_text().splitlines()[2]
+    assert "4 of the runs reused from an earlier invocation" in head
+    assert float(head.split("invocation, ")[1].split(" s of run time")[0]) > 0
 
 
 def test_unknown_study_is_a_clear_error(tmp_path):

@@ -287,6 +287,21 @@ def doctor() -> None:
         raise typer.Exit(1)
 
 
+def _runs_wall_s(runs_dir: Path, jobs: list[Any]) -> float:
+    """Sum of the recorded wall-clock seconds (``wall_s``) of ``jobs``' run files: the run
+    time behind a report whose runs were made by an earlier invocation (unreadable: 0)."""
+    import contextlib
+
+    from vergence.experiments.execute import job_path
+    from vergence.record import RunFile
+
+    total = 0.0
+    for j in jobs:
+        with contextlib.suppress(VergenceError, OSError, KeyError, ValueError):
+            total += float(RunFile(job_path(runs_dir, j)).attrs.get("wall_s", 0.0))
+    return total
+
+
 @app.command()
 def reproduce(
     quick: Annotated[bool, typer.Option(help="reduced set (fewer ω, shorter), ~1 min")] = False,
@@ -327,11 +342,11 @@ def reproduce(
                       TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
                       console=console) as prog:
             task = prog.add_task("reproduce" + (" --quick" if quick else ""), total=len(jobs))
-            reused: list[str] = []
+            reused: list[Any] = []
 
             def done(job: object, was_reused: bool) -> None:
                 if was_reused:
-                    reused.append(str(getattr(job, "key", "")))
+                    reused.append(job)
                 prog.advance(task)
 
             execute(jobs, runs_dir, workers=workers, force=force, address=address, progress=done)
@@ -339,8 +354,12 @@ def reproduce(
         if reused:
             console.print(f"reused {len(reused)} finished run(s) (use --force to rerun)")
         cmd = "vergence reproduce" + (" --quick" if quick else "") + (f" --only {only}" if only else "")
+        wall_txt = f"{wall:.0f} s wall"
+        if reused:
+            wall_txt += (f" now; {len(reused)} of the runs reused from an earlier invocation, "
+                         f"{_runs_wall_s(runs_dir, reused):.0f} s of run time between them")
         p = build_report(runs_dir, jobs, report_dir, {
-            "command": cmd, "mode": "quick" if quick else "full", "wall": f"{wall:.0f} s",
+            "command": cmd, "mode": "quick" if quick else "full", "wall": wall_txt,
             "workers": str(workers or os.cpu_count()) if address is None else "Ray cluster"})
         console.print(f"[green]report:[/green] {p}")
     except (VergenceError, OSError) as exc:

@@ -550,7 +550,7 @@ def build_report(runs: Path, jobs: list[Job], out: Path, meta: dict[str, str]) -
         "",
         f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by "
         f"`{meta.get('command', 'vergence reproduce')}` "
-        f"({meta.get('mode', 'full')} set, {len(jobs)} runs, {meta.get('wall', '?')} wall) on "
+        f"({meta.get('mode', 'full')} set, {len(jobs)} runs, {meta.get('wall', '? s wall')}) on "
         f"{platform.machine()} / {platform.system()} with {os.cpu_count()} cores, "
         f"{meta.get('workers', '?')} worker process(es); "
         f"vergence {v['vergence']}, MuJoCo {v['mujoco']}, Python {v['python']}.",

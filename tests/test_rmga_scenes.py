@@ -103,3 +103,41 @@ def test_six_dof_lock_on_from_random() -> None:
                     break
             else:
                 pytest.fail(f"seed {seed}: no 6-DoF lock within 10 frames")
+
+
+def test_position_search_keeps_a_pose_whose_held_orientation_is_a_few_degrees_off(
+        clean: Scenario) -> None:
+    """A 3-DoF search holds the orientation it is given; a lagging hand turns the real
+    marker away from it, and then the outlines miss although the position is right. Held 5°
+    off (about the rig's y axis), the outline test alone refused 13 of these 45 frames; the
+    6-DoF polish in the evidence (``MarkerHueModel.turned``) keeps them, and the positions it
+    lets through stay within 2 mm of the truth."""
+    a = np.radians(5.0) / 2
+    e3, _, why = track(clean, unknown=("x", "y", "z"), orientation=(np.cos(a), 0.0, np.sin(a), 0.0))
+    assert np.isfinite(e3).sum() >= 44, why
+    assert np.nanmax(e3) <= 0.002
+
+
+def test_turned_polish_does_not_pass_a_pose_whose_position_is_off(clean: Scenario) -> None:
+    """The polish may turn the marker, not move it: at the true position with the
+    orientation held 7° off the outlines miss and the polish keeps the pose; 6 mm sideways
+    or 20 mm deeper it is still refused (the position would have to move > 2 mm)."""
+    from dataclasses import replace
+
+    from vergence.vision.hue.model import MarkerHueModel
+
+    model = replace(MarkerHueModel(), orientation_known=True)
+    held = replace(model, max_turn_deg=0.0)  # the outline test on the pose as held
+    frame = clean.frames()[10]
+    ctx = model.prepare(frame)
+    a = np.radians(7.0) / 2
+    q = np.array([np.cos(a), 0.0, np.sin(a), 0.0])
+    p = clean.positions[10]
+    assert model.evidence(ctx, np.concatenate([p, clean.quats[10]])).valid
+    turned = np.concatenate([p, q])
+    ev_held = held.evidence(ctx, turned)
+    assert not ev_held.valid and "outline" in ev_held.reason
+    assert model.evidence(ctx, turned).valid
+    for off in ((0.006, 0.0, 0.0), (0.0, 0.0, 0.020)):
+        ev = model.evidence(ctx, np.concatenate([p + np.array(off), q]))
+        assert not ev.valid and "outline" in ev.reason

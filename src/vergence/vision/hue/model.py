@@ -21,6 +21,13 @@
   second-worst outline ≥ 2.7 px; 6 mm sideways ≥ 4 px. The rings are not used for validity:
   a same-coloured object touching a ball puts its ring on colour (up to 0.8) at the true
   pose, while its outline's robust median is not fooled by that.
+  In a position search (orientation held, not searched) a pose that fails *only* the outline
+  test is judged again after a 6-DoF polish on the outlines that may turn the marker by up to
+  ``max_turn_deg`` (10°) but move it by no more than ``max_turn_shift_m`` (2 mm): a lagging
+  hand turns the real marker a few degrees away from the held orientation, and then the
+  outlines miss although the position is right (seed 002's lateral motion at ω = 1 rad/s:
+  192 of 240 frames valid without the polish, 238 with it; docs/results.md). The estimate
+  keeps the held orientation.
 """
 
 from __future__ import annotations
@@ -81,6 +88,16 @@ class MarkerHueModel:
     """Turns about each ball pair's axis that :meth:`propose` offers (every 15°)."""
     max_refine_rms_px: float = 1.5
     """A refinement whose inlier residual RMS is larger than this is not used."""
+    max_turn_deg: float = 10.0
+    """Position search (:attr:`orientation_known`): the orientation held is the desired
+    relation's, from which a lagging hand turns the real marker by a few degrees; then the
+    outlines miss although the position is right. A pose that fails *only* the outline test
+    is therefore judged again after a 6-DoF polish on the outlines (:meth:`turned`): it is
+    valid if the marker turned by at most this angle and moved by at most
+    :attr:`max_turn_shift_m` passes every test. 0 turns this off (the pose as held)."""
+    max_turn_shift_m: float = 0.002
+    """Largest move of the position in that polish: a pose whose *position* is off (20 mm
+    deep, 6 mm sideways) needs far more to fit its outlines and stays refused."""
 
     def __post_init__(self) -> None:
         if self.scorer is None:
@@ -119,6 +136,40 @@ class MarkerHueModel:
         return run
 
     def evidence(self, ctx: FitnessContext, pose: F64) -> Evidence:
+        ev, outline_only = self._evidence(ctx, pose)
+        if ev.valid or not outline_only or not self.orientation_known or self.max_turn_deg <= 0:
+            return ev
+        turned = self.turned(ctx, pose)
+        if turned is None:
+            return ev
+        ev2, _ = self._evidence(ctx, turned)
+        return ev2 if ev2.valid else ev
+
+    def turned(self, ctx: FitnessContext, pose: F64) -> F64 | None:
+        """``pose`` polished in position *and* orientation on the balls' outlines
+        (:func:`.refine.refine` with six unknowns: a position step and the vector part of a
+        turn applied to the pose's quaternion), or None when the polish fails, turns the
+        marker by more than :attr:`max_turn_deg` or moves it by more than
+        :attr:`max_turn_shift_m`."""
+        P = np.asarray(pose, dtype=np.float64).reshape(7)
+        q0 = P[3:7] / np.linalg.norm(P[3:7])
+
+        def to_poses(v: F64) -> F64:
+            e = v[:, 3:6]
+            w = np.sqrt(np.clip(1.0 - np.sum(e * e, axis=1), 0.0, 1.0))
+            q = quat_mul(np.vstack([w, e.T]), q0[:, None]).T
+            return np.ascontiguousarray(np.column_stack([P[:3] + v[:, :3], q]))
+
+        r = refine(ctx, np.zeros(6), to_poses, self.refinement)
+        if r is None or not r.rms_px <= self.max_refine_rms_px:
+            return None
+        turn = 2.0 * np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r.values[3:6])))))
+        if turn > self.max_turn_deg or np.linalg.norm(r.values[:3]) > self.max_turn_shift_m:
+            return None
+        return np.asarray(r.pose, dtype=np.float64)
+
+    def _evidence(self, ctx: FitnessContext, pose: F64) -> tuple[Evidence, bool]:
+        """The evidence at ``pose`` as it is, and whether it failed on outlines alone."""
         ev = evidence(pose, ctx)[0]  # (2, n_balls, 4)
         count, med, _ = outline_fit(ctx, pose, self.refinement)
         need = self.min_edges * self.refinement.rays
@@ -143,6 +194,7 @@ class MarkerHueModel:
                 elif med[c, k] > self.max_outline_px:
                     outlines.append(f"{b.name} ball's outline off by {med[c, k]:.1f} px in the "
                                     f"{side} image")
+        others = len(problems)
         if len(outlines) > self.max_bad_outlines:
             problems.extend(outlines)
         if out_of_view:
@@ -152,7 +204,8 @@ class MarkerHueModel:
             if not (self.orientation_known and seen_in_both >= self.min_balls_in_both):
                 problems = out_of_view + problems
         detail = np.concatenate([ev, count[..., None], med[..., None]], axis=-1)
-        return Evidence(not problems, "; ".join(problems), detail)
+        outline_only = others == 0 and len(problems) == len(outlines) > self.max_bad_outlines
+        return Evidence(not problems, "; ".join(problems), detail), outline_only
 
     def propose(self, ctx: FitnessContext, pose: F64) -> F64:
         """The pose turned about the axis through each pair of balls, every

@@ -23,7 +23,9 @@ centre is within 10 % of the cascade's width. ``--old`` also runs the tracker wi
 (``scan=False``: 12 random first-frame starts, a whole-view window, a second GA for the
 whole-window search) for comparison. ``--figure PNG`` plots the per-frame centre error on
 carphone for each seed. Run: ``python benchmarks/face_heldout.py [--seeds 0-9]
-[--inputs carphone,mirrored,..] [--old] [--jobs 2] [--figure PNG]``.
+[--inputs carphone,mirrored,..] [--old] [--interior] [--jobs 2] [--figure PNG]``.
+``--interior`` runs the scan with ``ScanSettings(interior=True)`` (opt-in: a peak whose climb
+in size leaves the depth prior or the roll range is refused; docs/patient.md).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import cv2
 import numpy as np
 from face_recorded import compare, haar
 
+from vergence.vision.face.scan import ScanSettings
 from vergence.vision.face.video import read_video, recorded_face_video, track_face_frames
 
 INPUTS = ("carphone", "mirrored", "gamma 0.5", "gamma 2.0", "dim x0.5", "noise 12", "rotated 5",
@@ -93,12 +96,12 @@ def frames_of(name: str) -> tuple[list[np.ndarray], float, tuple[float, float], 
     return tf[name](), 40.0, (0.3, 1.0), scale
 
 
-def run(job: tuple[str, int, bool]) -> dict[str, Any]:
-    name, seed, scan = job
+def run(job: tuple[str, int, bool, bool]) -> dict[str, Any]:
+    name, seed, scan, interior = job
     video, hfov, depth, scale = frames_of(name)
     t0 = time.process_time()
     rows = track_face_frames(video, hfov_deg=hfov, generations=15, seed=seed, model="learned",
-                             depth=depth, scan=scan)
+                             depth=depth, scan=ScanSettings(interior=True) if scan and interior else scan)
     cpu = time.process_time() - t0
     det, _ = haar(video, max(12, round(20 * scale)) if name != "astronaut" else 40)
     c = compare(rows, det)
@@ -148,6 +151,8 @@ def main() -> None:
     ap.add_argument("--heldout-seeds", default="0-2", help="GA seeds on the other inputs")
     ap.add_argument("--inputs", default=",".join(INPUTS))
     ap.add_argument("--old", action="store_true", help="also run without the scan (carphone only)")
+    ap.add_argument("--interior", action="store_true",
+                    help="the scan with ScanSettings(interior=True): no peak on a slope out of the priors")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--figure", default="")
     a = ap.parse_args()
@@ -158,9 +163,9 @@ def main() -> None:
     jobs = []
     for n in names:
         for s in _seeds(a.seeds if n == "carphone" else a.heldout_seeds):
-            jobs.append((n, s, True))
+            jobs.append((n, s, True, a.interior))
             if a.old and n == "carphone":
-                jobs.append((n, s, False))
+                jobs.append((n, s, False, False))
     with ProcessPoolExecutor(a.jobs) as ex:
         res = list(ex.map(run, jobs))
     print(f"{'input':<12} {'tracker':<8} {'Haar frames':>11} {'per GA seed: agreement % (target >= 90)':<48} "

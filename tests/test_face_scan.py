@@ -161,3 +161,65 @@ def test_poses_on_the_edge_of_the_priors_are_refused() -> None:
     assert old.scan is None and old.starts == 12
     ok, why = old._judge(ctx, far, 0.5, [])
     assert not ok and "depth prior" not in why
+
+
+def test_a_peak_on_a_slope_out_of_the_depth_prior_is_not_taken() -> None:
+    """A pattern whose fitness keeps rising toward sizes smaller than the depth prior allows
+    has, inside the prior, only a slope with a small wobble near the edge (as on the
+    astronaut video's hair, docs/patient.md); it outscores the face there, but it is not a
+    maximum in scale inside the prior: ``climbs_out`` says so, and the scan with
+    ``interior`` returns the face first, without it the slope."""
+    from dataclasses import dataclass
+
+    from vergence.vision.camera import CameraIntrinsics
+    from vergence.vision.face.scan import climbs_out
+
+    cam = CameraIntrinsics.from_fov(176, 144, HFOV)
+
+    @dataclass(frozen=True)
+    class TwoPeaks:
+        """F of a face at (60, 70) px, 0.6 m, against a pattern at (120, 50) whose F peaks
+        at 1.4 m (beyond the prior's 1.0 m), with a wobble at 0.93 m and a dip at 0.975 m inside
+        it (the prior's edge below the wobble); 0 outside z_range."""
+
+        z_range: tuple[float, float] | None = DEPTH
+        width_m: float = 0.15
+
+        def evaluate(self, ctx, poses, out) -> None:
+            P = np.asarray(poses).reshape(-1, 7)
+            z = P[:, 2]
+            u = cam.fx * P[:, 0] / z + cam.cx
+            v = cam.fy * P[:, 1] / z + cam.cy
+            w = self.width_m * cam.fx / z
+            lz = np.log(z)
+            face = 0.55 * np.exp(-((u - 60) ** 2 + (v - 70) ** 2) / (0.2 * w) ** 2
+                                 - ((lz - math.log(0.6)) / 0.15) ** 2)
+            slope = (0.65 - 0.4 * (lz - math.log(1.4)) ** 2
+                     + 0.03 * np.exp(-((lz - math.log(0.93)) / 0.02) ** 2)
+                     - 0.05 * np.exp(-((lz - math.log(0.975)) / 0.02) ** 2))
+            hair = slope * np.exp(-((u - 120) ** 2 + (v - 50) ** 2) / (0.2 * w) ** 2)
+            f = np.maximum(face, hair)
+            if self.z_range is not None:
+                f[(z < self.z_range[0]) | (z > self.z_range[1])] = 0.0
+            out[:] = f
+
+    model = TwoPeaks()
+    ratio, step, rstep = math.sqrt(1.12), 0.05, math.radians(6)
+    mk = lambda u, v, w: image_poses(cam, 0.15, np.array([[u, v, w, 0.0]]))  # noqa: E731
+    at_wobble = mk(120, 50, 0.15 * cam.fx / 0.93)
+    at_face = mk(60, 70, 0.15 * cam.fx / 0.6)
+    f = np.empty(2)
+    model.evaluate(None, np.vstack([at_wobble, at_face]), f)
+    assert f[0] > f[1] + 0.02  # the slope outscores the face inside the prior
+    kw = dict(z_range=DEPTH, ratio=ratio, step=step, roll_step=rstep, roll_max=0.0)
+    out = climbs_out(model, None, np.vstack([at_wobble, at_face]), **kw)
+    assert out.tolist() == [True, False]
+    # the scan: with the interior rule the face comes first, without it the slope's wobble
+    new = scan(model, None, cam, z_range=DEPTH, roll_max=0.0, settings=ScanSettings(interior=True))
+    old = scan(model, None, cam, z_range=DEPTH, roll_max=0.0, settings=ScanSettings(interior=False))
+
+    def centre(p):
+        return cam.fx * p[0] / p[2] + cam.cx, cam.fy * p[1] / p[2] + cam.cy
+
+    assert new and math.hypot(*np.subtract(centre(new[0][1]), (60, 70))) < 5
+    assert old and math.hypot(*np.subtract(centre(old[0][1]), (120, 50))) < 5

@@ -69,6 +69,15 @@ class ScanSettings:
     many face widths and their widths within ``1 / ratio²`` of each other."""
     in_view: float = 0.75
     """Grid centres keep this share of the face box inside the image."""
+    interior: bool = False
+    """Return only peaks whose climb in scale (and roll) stays inside the priors
+    (:func:`climbs_out`), and with it, in the tracker, call a tracked pose on such a slope
+    invalid and give it no claim against the scan: a peak whose fitness still rises toward
+    the prior's edge is the slope of a pattern smaller (or larger) than a face can be here,
+    also where the polishing stopped short of the edge. Off by default (the edge rule only,
+    as measured before): on the astronaut video it moves the hair takeover from frame 14 to
+    frame 29, but the hair and inner-face peaks there are maxima inside the prior, and over
+    the whole video it is no better (docs/patient.md, "Still failing")."""
 
     def problems(self) -> list[str]:
         bad = []
@@ -165,9 +174,82 @@ def scan(
     f, poses = polish(model, ctx, image_poses(cam, width_m, np.array(picked)), step=0.5 * s.step,
                       ratio=math.sqrt(s.ratio), roll_step=0.5 * math.radians(s.roll_step_deg),
                       levels=s.levels, z_range=z_range, roll_max=roll_max)
+    out = np.array([f[i] > 0 and not on_prior_edge(poses[i], z_range, roll_max) for i in range(len(f))])
+    if s.interior and out.any():
+        idx = np.flatnonzero(out)
+        out[idx[climbs_out(model, ctx, poses[idx], z_range=z_range, ratio=math.sqrt(s.ratio),
+                           step=0.5 * s.step, roll_step=0.5 * math.radians(s.roll_step_deg),
+                           roll_max=roll_max)]] = False
     order = np.argsort(-f, kind="stable")
-    return [(float(f[i]), poses[i]) for i in order
-            if f[i] > 0 and not on_prior_edge(poses[i], z_range, roll_max)]
+    return [(float(f[i]), poses[i]) for i in order if out[i]]
+
+
+def climbs_out(
+    model: Any, ctx: Any, poses: F64, *, z_range: tuple[float, float], ratio: float, step: float,
+    roll_step: float, roll_max: float, reach: int = 4, frac: float = 0.02, max_steps: int = 40,
+) -> NDArray[np.bool_]:
+    """Whether each pose (rows of ``poses`` (n, 7), facing the camera) is on a slope that
+    leaves the priors: from the pose, climb the model's fitness *without* the depth cut and
+    the roll limit, in scale: to the fittest of the sizes ``ratio**±1 .. ratio**±reach``
+    times its own (each size's centre and roll re-polished, :func:`polish` with the depth
+    held and the roll free), until none is fitter; True where the climb ends outside
+    ``z_range`` or the roll range ±``roll_max`` (or within ``frac`` of their edges). With
+    the scan's ``ratio`` (the square root of the grid's) and ``reach`` 4: "fitter within
+    ±25 % in size", the span the scan calls one hypothesis (two coarse peaks whose widths
+    are within the grid ratio squared are the same one). The fitness over size wobbles by
+    0.005-0.01 between neighbouring sizes and has plateaus (the hair on the astronaut
+    video: within 0.005 from 52 to 58 px, rising to 0.62 at 47 px, outside the prior), so a
+    test of the next size only takes such a wobble on a rising slope for a maximum.
+
+    The depth window cuts the fitness to 0 outside, so a pattern whose fitness grows toward
+    a smaller (or larger) size than a face can have keeps a peak on the window's edge — or,
+    where the polishing ran out of steps, just inside it, which the edge rule
+    (:func:`on_prior_edge`) misses. A face the prior describes is a maximum in scale
+    strictly inside the window; that is what this asks (the RM-GA's rule, never valid on
+    the search window's edge, taken to the peak the estimate climbed)."""
+    from dataclasses import is_dataclass
+
+    P = np.asarray(poses, dtype=np.float64).reshape(-1, 7)
+    if not len(P):
+        return np.zeros(0, dtype=bool)
+    free = model
+    if is_dataclass(model) and not isinstance(model, type) and hasattr(model, "z_range"):
+        free = replace(model, z_range=None)
+    wide = (1e-3, 1e3)
+
+    free_roll = 0.5 * math.pi if roll_max > 0 else 0.0
+
+    def held(p: F64) -> tuple[F64, F64]:  # centre and roll polished at each row's depth
+        return polish(free, ctx, p, step=step, ratio=1.0, roll_step=roll_step, levels=2,
+                      z_range=wide, roll_max=free_roll)
+
+    def outside(p: F64) -> bool:
+        return on_prior_edge(p, z_range, roll_max, frac) or not lo < p[2] < hi
+
+    lo, hi = z_range[0] * (1 + frac), z_range[1] / (1 + frac)
+    f_cur, cur = held(P)
+    out = np.array([outside(p) for p in cur])
+    active = ~out
+    shifts = [ratio ** j for j in range(-reach, reach + 1) if j]
+    for _ in range(max_steps):
+        idx = np.flatnonzero(active)
+        if not len(idx):
+            break
+        tried = []
+        for k in shifts:  # k > 1: farther along the line of sight, a smaller face in the same place
+            q = cur[idx].copy()
+            q[:, :3] *= k
+            tried.append(held(q))
+        F = np.stack([f for f, _ in tried])  # (shifts, rows)
+        for j, i in enumerate(idx):
+            b = int(np.argmax(F[:, j]))
+            if F[b, j] <= f_cur[i]:
+                active[i] = False  # the fittest within ratio**±reach in scale
+                continue
+            f_cur[i], cur[i] = F[b, j], tried[b][1][j]
+            if outside(cur[i]):
+                out[i], active[i] = True, False
+    return out
 
 
 def on_prior_edge(pose: F64, z_range: tuple[float, float], roll_max: float, frac: float = 0.02) -> bool:

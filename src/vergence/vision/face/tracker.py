@@ -178,7 +178,10 @@ class FaceTracker(RMGATracker):
                      roll_max=self._roll_max(), settings=self.scan)
         self.scans += 1
         self.last_scan = cands
-        if not cands or cands[0][0] <= self.ga.best_fitness + margin:
+        held = self.ga.best_fitness
+        if math.isfinite(margin) and self.scan.interior and self._off_prior(ctx, self.best_pose()):
+            held = -math.inf  # a track on a slope out of the priors has no claim to keep
+        if not cands or cands[0][0] <= held + margin:
             self._wins = 0
             return
         f, pose = cands[0]
@@ -215,16 +218,32 @@ class FaceTracker(RMGATracker):
             if np.all((vals >= g.lo) & (vals <= g.hi)):
                 self.ga.inject(vals, float(f[0]))
 
+    def _off_prior(self, ctx: Any, pose: F64) -> str:
+        """Why ``pose`` is not a peak inside the scan's priors ("" when it is): on the edge
+        of the depth prior or the roll range (:func:`~vergence.vision.face.scan.on_prior_edge`),
+        or, with ``scan.interior``, on a slope whose climb leaves them
+        (:func:`~vergence.vision.face.scan.climbs_out`)."""
+        from vergence.vision.face.scan import climbs_out, on_prior_edge
+
+        assert self.scan is not None
+        if on_prior_edge(pose, self.scan_depth, self._roll_max()):
+            return "on the edge of the depth prior or the roll range"
+        s = self.scan
+        if s.interior and climbs_out(self.model, ctx, pose[None], z_range=self.scan_depth,
+                                     ratio=math.sqrt(s.ratio), step=0.5 * s.step,
+                                     roll_step=0.5 * math.radians(s.roll_step_deg),
+                                     roll_max=self._roll_max())[0]:
+            return "on a slope out of the depth prior or the roll range"
+        return ""
+
     def _judge(self, ctx: Any, pose: F64, fit: float, edge: list[str]) -> tuple[bool, str]:
         """The RM-GA's validity; with the scan also never on the edge of its depth prior or
-        roll range (:func:`~vergence.vision.face.scan.on_prior_edge`: the fitness is cut
-        there, the peak climbed lies outside)."""
+        roll range, nor on a slope that climbs out of them (:meth:`_off_prior`: the fitness
+        is cut there, the peak climbed lies outside)."""
         valid, reason = super()._judge(ctx, pose, fit, edge)
         if self.scan is not None and self.config.validity == "evidence":
-            from vergence.vision.face.scan import on_prior_edge
-
-            if on_prior_edge(pose, self.scan_depth, self._roll_max()):
-                why = "on the edge of the depth prior or the roll range"
+            why = self._off_prior(ctx, pose)
+            if why:
                 return False, f"{reason}; {why}" if reason else why
         return valid, reason
 

@@ -75,9 +75,12 @@ class ScanSettings:
     invalid and give it no claim against the scan: a peak whose fitness still rises toward
     the prior's edge is the slope of a pattern smaller (or larger) than a face can be here,
     also where the polishing stopped short of the edge. Off by default (the edge rule only,
-    as measured before): on the astronaut video it moves the hair takeover from frame 14 to
-    frame 29, but the hair and inner-face peaks there are maxima inside the prior, and over
-    the whole video it is no better (docs/patient.md, "Still failing")."""
+    as measured before), a measured negative result: on the astronaut video it moves the
+    hair takeover from frame 14 to frame 29, but the hair and inner-face peaks there are
+    maxima inside the prior, and over the whole video it is no better; on the recorded
+    video it calls the face invalid where a part of it, smaller than the prior allows, is
+    fitter within ±25 % of its size (GA seeds 3 and 8: 57 and 59 % against 99 %;
+    docs/patient.md, "The astronaut video, looked at again")."""
 
     def problems(self) -> list[str]:
         bad = []

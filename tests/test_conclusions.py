@@ -61,9 +61,7 @@ def test_rows_of_studies_not_run_are_left_out() -> None:
     assert "Self-calibrating loop" in md and "Patient robot" not in md
 
 
-def test_sections_are_numbered_in_the_reports_order() -> None:
-    numbers = [int(heading(k).split()[1].rstrip(".")) for k in STUDIES]
-    assert numbers == list(range(1, len(STUDIES) + 1))
+def test_the_conclusions_come_after_every_study() -> None:
     assert heading("patient").startswith("## 5. Patient robot")
     assert conclusions_number() == len(STUDIES) + 1
     assert conclusions_section(_patient_humanoid(37.2, 20)).startswith(

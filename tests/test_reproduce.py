@@ -43,6 +43,10 @@ def test_quick_reproduction_report_is_computed_from_run_files(quick):
     md = (report / "README.md").read_text()
     for section in ("## 1.", "## 2.", "## 3.", "## 4."):
         assert section in md
+    # the sections come in the order of their numbers, each number once
+    nums = [int(line.split()[1].rstrip(".")) for line in md.splitlines()
+            if line.startswith("## ") and line.split()[1].rstrip(".").isdigit()]
+    assert nums == sorted(set(nums)) and len(nums) >= 4
     for png in ("longitudinal_w1.256.png", "fullsearch_maps_w0.618.png", "lateral_curves.png"):
         assert (report / png).stat().st_size > 5000
     # every table cell that should be a number is one

@@ -17,6 +17,7 @@ from vergence.config import RunConfig, config_from_dict, load_config
 from vergence.errors import ConfigError, VergenceError
 
 if TYPE_CHECKING:
+    from vergence.experiments.studies import Job
     from vergence.taps import LoopTap
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -287,18 +288,21 @@ def doctor() -> None:
         raise typer.Exit(1)
 
 
-def _runs_wall_s(runs_dir: Path, jobs: list[Any]) -> float:
+def _runs_wall_s(runs_dir: Path, jobs: list[Job]) -> float:
     """Sum of the recorded wall-clock seconds (``wall_s``) of ``jobs``' run files: the run
-    time behind a report whose runs were made by an earlier invocation (unreadable: 0)."""
+    time behind a report whose runs were made by an earlier invocation (unreadable: 0).
+    Reads the one attribute, not the whole file."""
     import contextlib
 
+    import h5py
+
     from vergence.experiments.execute import job_path
-    from vergence.record import RunFile
 
     total = 0.0
     for j in jobs:
-        with contextlib.suppress(VergenceError, OSError, KeyError, ValueError):
-            total += float(RunFile(job_path(runs_dir, j)).attrs.get("wall_s", 0.0))
+        with contextlib.suppress(OSError, KeyError, ValueError, TypeError), \
+                h5py.File(job_path(runs_dir, j), "r") as f:
+            total += float(f.attrs.get("wall_s", 0.0))
     return total
 
 
@@ -342,9 +346,9 @@ def reproduce(
                       TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
                       console=console) as prog:
             task = prog.add_task("reproduce" + (" --quick" if quick else ""), total=len(jobs))
-            reused: list[Any] = []
+            reused: list[Job] = []
 
-            def done(job: object, was_reused: bool) -> None:
+            def done(job: Job, was_reused: bool) -> None:
                 if was_reused:
                     reused.append(job)
                 prog.advance(task)

@@ -41,7 +41,6 @@ STUDIES = {
 }
 
 
-
 def heading(study: str) -> str:
     """The report's level-2 heading of ``study``, numbered by its place in :data:`STUDIES`
     (the report's order); the conclusions come after them all (:func:`conclusions_number`)."""

@@ -134,7 +134,8 @@ def scan(
     """Scan one prepared frame (``ctx`` of ``model``, seen by ``cam``) for faces at depths
     ``z_range`` (m) and rolls within ±``roll_max`` (rad); returns (fitness, pose (7,))
     of up to ``keep`` distinct polished peaks, fittest first, less those that end on the
-    prior's edge (:func:`on_prior_edge`); empty when nothing scores."""
+    prior's edge (:func:`on_prior_edge`) and, with ``settings.interior``, those on a slope
+    that climbs out of the priors (:func:`climbs_out`); empty when nothing scores."""
     s = settings or ScanSettings()
     width_m = float(model.width_m)
     w_lo = width_m * cam.fx / z_range[1]
@@ -191,7 +192,8 @@ def climbs_out(
     model: Any, ctx: Any, poses: F64, *, z_range: tuple[float, float], ratio: float, step: float,
     roll_step: float, roll_max: float, reach: int = 4, frac: float = 0.02, max_steps: int = 40,
 ) -> NDArray[np.bool_]:
-    """Whether each pose (rows of ``poses`` (n, 7), facing the camera) is on a slope that
+    """Whether each pose (rows of ``poses`` (n, 7), facing the camera: a yaw in the pose is
+    not kept, since :func:`polish` re-polishes centre and roll only) is on a slope that
     leaves the priors: from the pose, climb the model's fitness *without* the depth cut and
     the roll limit, in scale: to the fittest of the sizes ``ratio**±1 .. ratio**±reach``
     times its own (each size's centre and roll re-polished, :func:`polish` with the depth

@@ -238,8 +238,8 @@ class FaceTracker(RMGATracker):
 
     def _judge(self, ctx: Any, pose: F64, fit: float, edge: list[str]) -> tuple[bool, str]:
         """The RM-GA's validity; with the scan also never on the edge of its depth prior or
-        roll range, nor on a slope that climbs out of them (:meth:`_off_prior`: the fitness
-        is cut there, the peak climbed lies outside)."""
+        roll range and, only with ``scan.interior``, nor on a slope that climbs out of them
+        (:meth:`_off_prior`: the fitness is cut there, the peak climbed lies outside)."""
         valid, reason = super()._judge(ctx, pose, fit, edge)
         if self.scan is not None and self.config.validity == "evidence":
             why = self._off_prior(ctx, pose)

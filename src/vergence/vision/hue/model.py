@@ -93,8 +93,9 @@ class MarkerHueModel:
     relation's, from which a lagging hand turns the real marker by a few degrees; then the
     outlines miss although the position is right. A pose that fails *only* the outline test
     is therefore judged again after a 6-DoF polish on the outlines (:meth:`turned`): it is
-    valid if the marker turned by at most this angle and moved by at most
-    :attr:`max_turn_shift_m` passes every test. 0 turns this off (the pose as held)."""
+    valid if that polished pose, turned by at most this angle and moved by at most
+    :attr:`max_turn_shift_m`, passes every test (the estimate keeps the held orientation and
+    position; the evidence's ``detail`` is the polished pose's). 0 turns this off."""
     max_turn_shift_m: float = 0.002
     """Largest move of the position in that polish: a pose whose *position* is off (20 mm
     deep, 6 mm sideways) needs far more to fit its outlines and stays refused."""
@@ -102,6 +103,9 @@ class MarkerHueModel:
     def __post_init__(self) -> None:
         if self.scorer is None:
             object.__setattr__(self, "scorer", HueScorer.for_marker(self.sampling.marker))
+        if not (self.max_turn_deg >= 0 and self.max_turn_shift_m >= 0):
+            raise ValueError("max_turn_deg and max_turn_shift_m must be >= 0, got "
+                             f"{self.max_turn_deg}, {self.max_turn_shift_m}")
         for name in ("min_inner", "min_in_view", "min_edges"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -136,13 +140,16 @@ class MarkerHueModel:
         return run
 
     def evidence(self, ctx: FitnessContext, pose: F64) -> Evidence:
-        ev, outline_only = self._evidence(ctx, pose)
+        P = np.asarray(pose, dtype=np.float64).reshape(7)
+        if not np.isfinite(P).all() or not np.linalg.norm(P[3:7]) > 1e-12:
+            return Evidence(False, "pose not finite (or a zero quaternion)")
+        ev, outline_only = self._evidence(ctx, P)
         if ev.valid or not outline_only or not self.orientation_known or self.max_turn_deg <= 0:
             return ev
         turned = self.turned(ctx, pose)
         if turned is None:
             return ev
-        ev2, _ = self._evidence(ctx, turned)
+        ev2, _ = self._evidence(ctx, turned)  # its detail: the polished pose's
         return ev2 if ev2.valid else ev
 
     def turned(self, ctx: FitnessContext, pose: F64) -> F64 | None:
@@ -152,7 +159,10 @@ class MarkerHueModel:
         marker by more than :attr:`max_turn_deg` or moves it by more than
         :attr:`max_turn_shift_m`."""
         P = np.asarray(pose, dtype=np.float64).reshape(7)
-        q0 = P[3:7] / np.linalg.norm(P[3:7])
+        n = float(np.linalg.norm(P[3:7]))
+        if not np.isfinite(P).all() or not n > 1e-12:
+            return None
+        q0 = P[3:7] / n
 
         def to_poses(v: F64) -> F64:
             e = v[:, 3:6]
@@ -164,8 +174,9 @@ class MarkerHueModel:
         if r is None or not r.rms_px <= self.max_refine_rms_px:
             return None
         turn = 2.0 * np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(r.values[3:6])))))
-        if turn > self.max_turn_deg or np.linalg.norm(r.values[:3]) > self.max_turn_shift_m:
-            return None
+        shift = float(np.linalg.norm(r.values[:3]))
+        if not (turn <= self.max_turn_deg and shift <= self.max_turn_shift_m):
+            return None  # also when NaN
         return np.asarray(r.pose, dtype=np.float64)
 
     def _evidence(self, ctx: FitnessContext, pose: F64) -> tuple[Evidence, bool]:

@@ -28,6 +28,8 @@ RUNS = {
     "static, eye-vergence, velocity PI": {},
     "static, eye-vergence, computed torque": {"robot": {"servo": "computed_torque"}},
     "static, fixed head": {"robot": {"head": "fixed"}},
+    "static, seed 002's law (acceleration level), computed torque": {
+        "robot": {"servo": "computed_torque"}, "control": {"law": "seed002"}},
     "lateral ω = 1.5, eye-vergence": {"target": {"trajectory": "lateral", "amplitude": 0.2, "omega": 1.5}},
 }
 

@@ -120,3 +120,17 @@ def test_moving_target_never_meets_the_continuous_desired_assumption(tmp_path):
     assert loose.n_steps > 100 and loose.nonincreasing_fraction < 1.0
     with pytest.raises(KeyError):
         group_V(terms, "nonsense")
+
+
+def test_seed002_law_weights_V_with_its_own_gains():
+    """Eq. 28's weights are the gains of the closed loop the proof is about: with
+    ``control.law = "seed002"`` its acceleration-level gains, not the velocity law's."""
+    from vergence.analysis.lyapunov import LyapunovGains
+
+    ctrl = {"kp_pos": 4.0, "kv_pos": 0.3, "kp_ori": 4.0, "kv_ori": 0.1, "eye_kp": 8.0,
+            "eye_kd": 0.0, "accel_kp_pos": 16.0, "accel_kd_pos": 8.0, "accel_eye_kp": 400.0,
+            "accel_eye_kd": 40.0}
+    g = LyapunovGains.from_config({"control": {**ctrl, "law": "seed002"}})
+    assert (g.kp_pos, g.kd_pos, g.kp_ori, g.kd_ori, g.kp_cam, g.kd_cam) == (16, 8, 16, 8, 400, 40)
+    v = LyapunovGains.from_config({"control": {**ctrl, "law": "velocity"}})
+    assert (v.kp_pos, v.kd_pos, v.kp_cam) == (4.0, 0.3, 8.0)

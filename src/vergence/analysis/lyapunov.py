@@ -90,11 +90,18 @@ class LyapunovGains:
 
     @classmethod
     def from_config(cls, cfg: dict[str, object]) -> LyapunovGains:
-        """From a run's ``[control]`` table: K_Pp ← kp_pos, K_Dp ← kv_pos, K_Po ← kp_ori,
-        K_Do ← kv_ori, K_Pc ← eye_kp, K_Dc ← eye_kd. For today's velocity-level laws this
-        mapping only names the weights of ``V`` (their units differ from seed 002's)."""
+        """From a run's ``[control]`` table. With seed 002's own law (``law = "seed002"``,
+        eq. 25-27, the one the proof is about) its gains: K_Pp = K_Po ← accel_kp_pos,
+        K_Dp = K_Do ← accel_kd_pos, K_Pc ← accel_eye_kp, K_Dc ← accel_eye_kd
+        (:mod:`vergence.control.seed002` uses one pair for position and orientation). With
+        the velocity-level laws (seeds 000/001): K_Pp ← kp_pos, K_Dp ← kv_pos, K_Po ← kp_ori,
+        K_Do ← kv_ori, K_Pc ← eye_kp, K_Dc ← eye_kd; this mapping only names the weights of
+        ``V`` (their units differ from seed 002's)."""
         c = cfg["control"]
         assert isinstance(c, dict)
+        if c.get("law") == "seed002":
+            kp, kd = float(c["accel_kp_pos"]), float(c["accel_kd_pos"])
+            return cls(kp, kd, kp, kd, float(c["accel_eye_kp"]), float(c["accel_eye_kd"]))
         return cls(float(c["kp_pos"]), float(c["kv_pos"]), float(c["kp_ori"]), float(c["kv_ori"]),
                    float(c["eye_kp"]), float(c["eye_kd"]))
 

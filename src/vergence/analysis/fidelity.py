@@ -19,6 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vergence.analysis.frequency import steady_state_start, tracking_errors
+from vergence.analysis.humanoid_report import PAPER_SCREW_SE_MM, PAPER_SCREW_SE_RAD
+from vergence.analysis.patient_report import PAPER_GAZE_PEAK_MM
 from vergence.analysis.summary import Summary
 from vergence.experiments.execute import job_path
 from vergence.experiments.studies import Job, conclusions_number, heading
@@ -423,10 +425,11 @@ def conclusions_section(summary: Summary) -> str:
     if math.isfinite(side):
         rms = g("patient.side_to_side.gaze_error_rms_mm")
         rows.append(["Patient robot follows a person moving side to side (seed 003 Sect. 6.2)",
-                     "control error \"only up to about 60 [mm]\"",
+                     f"control error \"only up to about {PAPER_GAZE_PEAK_MM:g} [mm]\"",
                      f"gaze error peak {side:.1f} mm, RMS {rms:.1f} mm, fitness min "
                      f"{_f(g('patient.side_to_side.fitness_min'), 3)}",
-                     "reproduced (peak ≤ 60 mm)" if side <= 60 else "NOT reproduced (peak > 60 mm)"])
+                     f"reproduced (peak ≤ {PAPER_GAZE_PEAK_MM:g} mm)" if side <= PAPER_GAZE_PEAK_MM
+                     else f"NOT reproduced (peak > {PAPER_GAZE_PEAK_MM:g} mm)"])
     rot = [(T, g(f"patient.rotating.T{T}.gaze_error_peak_mm"),
             g(f"patient.rotating.T{T}.valid_fraction"), g(f"patient.rotating.T{T}.fitness_min"))
            for T in (30, 40) if f"patient.rotating.T{T}.valid_fraction" in d]
@@ -441,11 +444,12 @@ def conclusions_section(summary: Summary) -> str:
     if math.isfinite(se):
         sa = g("humanoid.screw.fit_se_ang_rad")
         rows.append(["EKF gripper pose on the screw motion, linear-fit standard error (seed 004 "
-                     "Sect. 4)", "about 2 mm and 0.04 rad",
+                     "Sect. 4)", f"about {PAPER_SCREW_SE_MM:g} mm and {PAPER_SCREW_SE_RAD:g} rad",
                      f"{se:.2f} mm, {_f(sa, 4)} rad (against the truth: "
                      f"{_f(g('humanoid.screw.pos_rms_mm'), 2)} mm, "
                      f"{_f(g('humanoid.screw.ori_rms_rad'), 4)} rad RMS)",
-                     "reproduced (no worse)" if se <= 2.0 and sa <= 0.04 else "worse than the paper's"])
+                     "reproduced (no worse)" if se <= PAPER_SCREW_SE_MM and sa <= PAPER_SCREW_SE_RAD
+                     else "worse than the paper's"])
     st = g("humanoid.stacking.successes")
     if math.isfinite(st):
         trials = g("humanoid.stacking.trials")

@@ -33,6 +33,8 @@ from vergence.spatial import inv_T, make_T, quat_to_R
 
 F64 = NDArray[np.float64]
 DPI = 80
+#: seed 004 Sect. 4: the linear fit's standard error on the screw, position (mm) and angle (rad)
+PAPER_SCREW_SE_MM, PAPER_SCREW_SE_RAD = 2.0, 0.04
 PAPER_SCREW = ("a least-squares linear fit to the ramping components gives a standard error of about 2 mm "
                "and 0.04 radian")
 PAPER_STACK = (
@@ -107,8 +109,9 @@ def humanoid_section(runs: Path, jobs: list[Job], out: Path, summary: Summary) -
             "|---|---|---|",
             f"| pose error against truth, position RMS | – (no ground truth) | {_f(r.pos_rms_mm)} mm |",
             f"| pose error against truth, orientation RMS | – | {_f(r.ori_rms_rad, 4)} rad |",
-            f"| linear-fit standard error, position (X) | about 2 mm | {_f(r.fit_se_pos_mm)} mm |",
-            "| linear-fit standard error, orientation (θ) | about 0.04 rad | "
+            f"| linear-fit standard error, position (X) | about {PAPER_SCREW_SE_MM:g} mm | "
+            f"{_f(r.fit_se_pos_mm)} mm |",
+            f"| linear-fit standard error, orientation (θ) | about {PAPER_SCREW_SE_RAD:g} rad | "
             f"{_f(r.fit_se_ang_rad, 4)} rad |",
             f"| the same fit on the true pose (the servo's own departure from a screw) | – | "
             f"{_f(r.truth_fit_se_pos_mm)} mm, {_f(r.truth_fit_se_ang_rad, 4)} rad |",

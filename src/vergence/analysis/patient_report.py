@@ -26,6 +26,8 @@ from vergence.record import RunFile
 
 DPI = 80
 CUT = 0.1  # control.fitness_threshold's default: below it the feedback is cut
+#: seed 003 Sect. 6.2: the side-to-side control error "only up to about 60 [mm]"
+PAPER_GAZE_PEAK_MM = 60.0
 
 
 def _f(x: float | None, nd: int = 1) -> str:
@@ -62,7 +64,8 @@ def figure_side(s: GazeSeries, path: Path) -> None:
     ax[0].plot(s.t, d[:, 1], "C3-", lw=1.0, label="lateral (world y)")
     ax[0].plot(s.t, d[:, 2], "C2-", lw=1.0, label="vertical (world z)")
     ax[0].plot(s.t, s.error_mm, "k-", lw=0.8, alpha=0.6, label="|error|")
-    ax[0].axhspan(-60, 60, color="0.9", zorder=0, label="paper: up to ~60 mm")
+    ax[0].axhspan(-PAPER_GAZE_PEAK_MM, PAPER_GAZE_PEAK_MM, color="0.9", zorder=0,
+                  label=f"paper: up to ~{PAPER_GAZE_PEAK_MM:g} mm")
     ax[0].set_ylabel("control error [mm]")
     ax[0].legend(fontsize=7, loc="upper right", ncol=2)
     ax[0].grid(alpha=0.3)
